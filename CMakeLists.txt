@@ -1,0 +1,60 @@
+cmake_minimum_required(VERSION 3.25)
+project(decant VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Robot pouring planner with a FLIP liquid simulation in the loop")
+
+# --- language and warnings ----------------------------------------------------------------
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_C_STANDARD 99)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)   # the C API is a shared library over the layers
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(DECANT_WERROR "Treat compiler warnings as errors" ON)
+option(DECANT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(DECANT_TSAN "Build with ThreadSanitizer" OFF)
+option(DECANT_BUILD_BENCH "Build the Google Benchmark programs in bench/" ON)
+
+add_library(decant_warnings INTERFACE)
+target_compile_options(decant_warnings INTERFACE -Wall -Wextra $<$<BOOL:${DECANT_WERROR}>:-Werror>)
+if(DECANT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(DECANT_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+endif()
+
+# --- dependencies: Debian's packages only, nothing is fetched -----------------------------
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(TBB REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenVDB REQUIRED)          # warns about a missing PyImath: harmless
+find_package(NLopt REQUIRED)
+find_package(urdfdom REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(tinyobjloader REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_path(STB_INCLUDE_DIR stb/stb_image_write.h REQUIRED)
+
+# --- layers: arrows point down only (tools -> planner -> engine -> kernels; io beside) -----
+add_subdirectory(kernels)
+add_subdirectory(engine)
+add_subdirectory(planner)
+add_subdirectory(io)
+add_subdirectory(tools)
+
+enable_testing()
+include(GoogleTest)
+include(cmake/DecantTests.cmake)
+add_subdirectory(tests)
+if(DECANT_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

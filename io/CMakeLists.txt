@@ -1,0 +1,10 @@
+# decant_io: files in and out (scene JSON, URDF, meshes, VDB frames, CSV/JSON, PNG).
+# Turns files into the models of engine and planner; nothing below io includes io.
+add_library(decant_io
+  atomic_file.cpp
+  trajectory_io.cpp
+)
+target_include_directories(decant_io PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(decant_io
+  PUBLIC decant_planner nlohmann_json::nlohmann_json
+  PRIVATE decant_warnings)

@@ -1,0 +1,9 @@
+# decant_kernels: data-parallel kernels on OpenVDB grids and particle arrays.
+# Includes no engine, planner or io header.
+add_library(decant_kernels
+  finite.cpp
+)
+target_include_directories(decant_kernels PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(decant_kernels
+  PUBLIC TBB::tbb Eigen3::Eigen OpenVDB::openvdb
+  PRIVATE decant_warnings)

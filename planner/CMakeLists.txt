@@ -1,0 +1,9 @@
+# decant_planner: robot kinematics, energies, streamline analysis, the optimizer adapter,
+# the loop. Links decant_engine (and through it decant_kernels); never io or tools.
+add_library(decant_planner
+  trajectory.cpp
+)
+target_include_directories(decant_planner PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(decant_planner
+  PUBLIC decant_engine
+  PRIVATE decant_warnings NLopt::nlopt)

@@ -1,0 +1,5 @@
+decant_add_test_executable(decant_io_tests
+  SOURCES
+    atomic_file_test.cpp
+    trajectory_io_test.cpp
+  LIBS decant_io)

@@ -1,0 +1,59 @@
+#include "io/atomic_file.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "kernels/error.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+fs::path fresh_dir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("decant_io_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+}  // namespace
+
+TEST(AtomicFile, WritesWholeFile) {
+  auto d = fresh_dir("whole");
+  decant::io::write_text_atomically(d / "a.txt", "hello\n");
+  EXPECT_EQ(slurp(d / "a.txt"), "hello\n");
+  // Exactly one file: the temporary is gone.
+  EXPECT_EQ(std::distance(fs::directory_iterator(d), fs::directory_iterator()), 1);
+  fs::remove_all(d);
+}
+
+TEST(AtomicFile, FailureLeavesOldContentAndNoTemporary) {
+  auto d = fresh_dir("fail");
+  decant::io::write_text_atomically(d / "a.txt", "old");
+  EXPECT_THROW(decant::io::write_file_atomically(d / "a.txt",
+                                                 [](std::ostream& os) {
+                                                   os << "half";
+                                                   throw std::runtime_error("boom");
+                                                 }),
+               std::runtime_error);
+  EXPECT_EQ(slurp(d / "a.txt"), "old");
+  EXPECT_EQ(std::distance(fs::directory_iterator(d), fs::directory_iterator()), 1);
+  fs::remove_all(d);
+}
+
+TEST(AtomicFile, UnwritableDirectoryNamesThePath) {
+  try {
+    decant::io::write_text_atomically("/nonexistent-dir/x.txt", "x");
+    FAIL();
+  } catch (const decant::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/x.txt"), std::string::npos);
+  }
+}

@@ -1,0 +1,4 @@
+decant_add_test_executable(decant_kernels_tests
+  SOURCES
+    finite_test.cpp
+  LIBS decant_kernels)

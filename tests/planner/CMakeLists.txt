@@ -1,0 +1,4 @@
+decant_add_test_executable(decant_planner_tests
+  SOURCES
+    trajectory_test.cpp
+  LIBS decant_planner)

@@ -1,0 +1,12 @@
+#include "tools/cli.h"
+
+namespace decant::cli {
+
+// One line per subcommand; each is defined in tools/cmd_<name>.cpp.
+void add_info_command(Cli& cli);
+
+void add_all_commands(Cli& cli) {
+  add_info_command(cli);
+}
+
+}  // namespace decant::cli
