@@ -3,8 +3,9 @@
 add_library(decant_io
   atomic_file.cpp
   trajectory_io.cpp
+  urdf_loader.cpp
 )
 target_include_directories(decant_io PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_io
   PUBLIC decant_planner nlohmann_json::nlohmann_json
-  PRIVATE decant_warnings)
+  PRIVATE decant_warnings urdfdom::urdfdom_model spdlog::spdlog)

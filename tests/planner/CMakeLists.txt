@@ -1,4 +1,5 @@
 decant_add_test_executable(decant_planner_tests
   SOURCES
     trajectory_test.cpp
+    robot_model_test.cpp
   LIBS decant_planner)

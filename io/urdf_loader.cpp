@@ -1,0 +1,235 @@
+// URDF -> RobotModel (see urdf_loader.h).
+#include "io/urdf_loader.h"
+
+#include <spdlog/spdlog.h>
+#include <urdf_model/model.h>
+#include <urdf_parser/urdf_parser.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "kernels/error.h"
+
+namespace decant::io {
+
+namespace fs = std::filesystem;
+using planner::CollisionShape;
+using planner::JointType;
+
+namespace {
+
+Eigen::Isometry3d to_isometry(const urdf::Pose& p) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z)
+                   .normalized()
+                   .toRotationMatrix();
+  t.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
+  return t;
+}
+
+bool exists_file(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p, ec);
+}
+
+}  // namespace
+
+std::optional<fs::path> resolve_mesh_uri(std::string_view uri, const fs::path& urdf_dir,
+                                         const std::vector<fs::path>& package_paths) {
+  constexpr std::string_view kPackage = "package://";
+  constexpr std::string_view kFile = "file://";
+  std::vector<fs::path> candidates;
+  if (uri.starts_with(kPackage)) {
+    const std::string rest_all(uri.substr(kPackage.size()));
+    const auto slash = rest_all.find('/');
+    const std::string pkg = slash == std::string::npos ? rest_all : rest_all.substr(0, slash);
+    const std::string rest = slash == std::string::npos ? std::string() : rest_all.substr(slash + 1);
+    for (const fs::path& s : package_paths) {
+      candidates.push_back(s / pkg / rest);
+      candidates.push_back(s / rest);
+    }
+    for (fs::path d = urdf_dir; !d.empty(); d = d.parent_path()) {
+      candidates.push_back(d / pkg / rest);
+      candidates.push_back(d / rest);
+      if (d == d.parent_path()) break;
+    }
+  } else if (uri.starts_with(kFile)) {
+    candidates.emplace_back(std::string(uri.substr(kFile.size())));
+  } else {
+    const fs::path p{std::string(uri)};
+    candidates.push_back(p.is_absolute() ? p : urdf_dir / p);
+  }
+  for (const fs::path& c : candidates)
+    if (exists_file(c)) return fs::weakly_canonical(c);
+  return std::nullopt;
+}
+
+planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
+                              std::vector<std::string>* warnings) {
+  if (!exists_file(file)) fail(file.string(), ": URDF file not found (expected a readable file)");
+  std::ifstream in(file);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  if (!in && !in.eof()) fail(file.string(), ": cannot read the URDF file");
+  urdf::ModelInterfaceSharedPtr urdf;
+  try {
+    urdf = urdf::parseURDF(ss.str());
+  } catch (const std::exception& e) {
+    fail(file.string(), ": not a valid URDF (urdfdom: ", e.what(), ")");
+  }
+  if (!urdf) fail(file.string(), ": not a valid URDF (urdfdom could not parse it; its log above says why)");
+  const fs::path dir = fs::absolute(file).parent_path();
+
+  auto warn = [&](const std::string& msg) {
+    spdlog::warn("{}", msg);
+    if (warnings) warnings->push_back(msg);
+  };
+
+  planner::RobotModel model;
+  model.name = urdf->getName();
+  urdf::LinkConstSharedPtr root = urdf->getRoot();
+  if (!root) fail(file.string(), ": the URDF has no root link");
+
+  // Breadth-first from the root: links[0] is the root, joints in topological order.
+  std::map<std::string, int> link_of;
+  std::deque<urdf::LinkConstSharedPtr> queue{root};
+  auto add_link = [&](const urdf::LinkConstSharedPtr& l, int parent_joint) {
+    planner::Link link;
+    link.name = l->name;
+    link.parent_joint = parent_joint;
+    for (const urdf::CollisionSharedPtr& c : l->collision_array) {
+      if (!c || !c->geometry) continue;
+      CollisionShape s;
+      s.origin = to_isometry(c->origin);
+      switch (c->geometry->type) {
+        case urdf::Geometry::SPHERE: {
+          s.kind = CollisionShape::Kind::Sphere;
+          s.size = {std::static_pointer_cast<urdf::Sphere>(c->geometry)->radius, 0, 0};
+          break;
+        }
+        case urdf::Geometry::BOX: {
+          auto b = std::static_pointer_cast<urdf::Box>(c->geometry);
+          s.kind = CollisionShape::Kind::Box;
+          s.size = {b->dim.x, b->dim.y, b->dim.z};
+          break;
+        }
+        case urdf::Geometry::CYLINDER: {
+          auto cy = std::static_pointer_cast<urdf::Cylinder>(c->geometry);
+          s.kind = CollisionShape::Kind::Cylinder;
+          s.size = {cy->radius, cy->length, 0};
+          break;
+        }
+        case urdf::Geometry::MESH: {
+          auto m = std::static_pointer_cast<urdf::Mesh>(c->geometry);
+          s.kind = CollisionShape::Kind::Mesh;
+          s.size = {m->scale.x, m->scale.y, m->scale.z};
+          auto resolved = resolve_mesh_uri(m->filename, dir, options.package_paths);
+          if (!resolved)
+            fail(file.string(), ": link '", l->name, "': collision mesh '", m->filename,
+                 "' not found (searched the package paths and ", dir.string(),
+                 "); expected an existing OBJ or STL file");
+          s.mesh_path = resolved->string();
+          break;
+        }
+        default:
+          fail(file.string(), ": link '", l->name, "': unsupported collision geometry type ",
+               static_cast<int>(c->geometry->type));
+      }
+      link.collision.push_back(std::move(s));
+    }
+    for (const urdf::VisualSharedPtr& v : l->visual_array) {
+      if (!v || !v->geometry || v->geometry->type != urdf::Geometry::MESH) continue;
+      auto m = std::static_pointer_cast<urdf::Mesh>(v->geometry);
+      if (!resolve_mesh_uri(m->filename, dir, options.package_paths))
+        warn(file.string() + ": link '" + l->name + "': visual mesh '" + m->filename +
+             "' not found (ignored: visuals are not used for planning)");
+    }
+    link_of[l->name] = static_cast<int>(model.links.size());
+    model.links.push_back(std::move(link));
+  };
+  add_link(root, -1);
+  while (!queue.empty()) {
+    urdf::LinkConstSharedPtr l = queue.front();
+    queue.pop_front();
+    for (const urdf::JointSharedPtr& uj : l->child_joints) {
+      urdf::LinkConstSharedPtr child = urdf->getLink(uj->child_link_name);
+      if (!child)
+        fail(file.string(), ": joint '", uj->name, "': child link '", uj->child_link_name,
+             "' does not exist");
+      planner::Joint j;
+      j.name = uj->name;
+      j.parent_link = link_of.at(l->name);
+      j.origin = to_isometry(uj->parent_to_joint_origin_transform);
+      switch (uj->type) {
+        case urdf::Joint::REVOLUTE: j.type = JointType::Revolute; break;
+        case urdf::Joint::CONTINUOUS: j.type = JointType::Continuous; break;
+        case urdf::Joint::PRISMATIC: j.type = JointType::Prismatic; break;
+        case urdf::Joint::FIXED: j.type = JointType::Fixed; break;
+        default:
+          fail(file.string(), ": joint '", uj->name, "': type ", static_cast<int>(uj->type),
+               " (floating or planar) is not supported; expected revolute, continuous, "
+               "prismatic or fixed");
+      }
+      if (j.type != JointType::Fixed) {
+        Eigen::Vector3d a(uj->axis.x, uj->axis.y, uj->axis.z);
+        if (!(a.norm() > 1e-12))
+          fail(file.string(), ": joint '", uj->name, "': axis (", a.transpose(),
+               ") has zero length; expected a direction");
+        j.axis = a.normalized();
+      }
+      if (uj->limits) {
+        if (j.type == JointType::Revolute || j.type == JointType::Prismatic) {
+          j.lower = uj->limits->lower;
+          j.upper = uj->limits->upper;
+          if (!(j.lower <= j.upper))
+            fail(file.string(), ": joint '", uj->name, "': lower limit ", j.lower,
+                 " is above the upper limit ", j.upper);
+        }
+        if (uj->limits->velocity > 0) j.velocity = uj->limits->velocity;
+      }
+      if (j.type == JointType::Revolute || j.type == JointType::Prismatic)
+        j.rest_position = std::clamp(0.0, j.lower, j.upper);
+      add_link(child, static_cast<int>(model.joints.size()));
+      j.child_link = link_of.at(child->name);
+      model.joints.push_back(std::move(j));
+      queue.push_back(child);
+    }
+  }
+
+  std::string tip = options.tip_link;
+  if (tip.empty()) {
+    // Leaf with the most revolute/continuous joints above it, fewest prismatic on ties.
+    int best = -1, best_rev = -1, best_pri = 0;
+    for (std::size_t i = 0; i < model.links.size(); ++i) {
+      bool leaf = true;
+      for (const auto& j : model.joints)
+        if (j.parent_link == static_cast<int>(i)) leaf = false;
+      if (!leaf) continue;
+      int rev = 0, pri = 0;
+      for (int l = static_cast<int>(i); model.links[l].parent_joint >= 0;) {
+        const auto& j = model.joints[model.links[l].parent_joint];
+        if (j.type == JointType::Prismatic) ++pri;
+        else if (j.type != JointType::Fixed) ++rev;
+        l = j.parent_link;
+      }
+      if (rev > best_rev || (rev == best_rev && pri < best_pri)) {
+        best = static_cast<int>(i);
+        best_rev = rev;
+        best_pri = pri;
+      }
+    }
+    tip = model.links[best].name;
+  }
+  try {
+    model.set_tip(tip);
+  } catch (const Error& e) {
+    fail(file.string(), ": ", e.what());
+  }
+  return model;
+}
+
+}  // namespace decant::io
