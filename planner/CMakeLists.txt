@@ -2,6 +2,7 @@
 # the loop. Links decant_engine (and through it decant_kernels); never io or tools.
 add_library(decant_planner
   trajectory.cpp
+  streamline_analysis.cpp
   robot_model.cpp
 )
 target_include_directories(decant_planner PUBLIC ${PROJECT_SOURCE_DIR})
