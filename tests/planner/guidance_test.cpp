@@ -1,0 +1,125 @@
+// c_guide* (paper §4.2): value against hand-computed distances, gradient against central
+// finite differences.
+#include "planner/energies/guidance.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "planner/energies/trajectory_kinematics.h"
+
+using namespace decant::planner;
+
+namespace {
+
+// A spatial 4-joint arm (axes z, y, y, x) with a tip link: non-planar, so the container's
+// rotation enters every coordinate of the gradient.
+RobotModel spatial_arm() {
+  RobotModel m;
+  m.name = "spatial";
+  for (const char* n : {"base", "l1", "l2", "l3", "l4", "tip"}) m.links.push_back({n, -1, {}});
+  auto add = [&](const char* n, JointType t, int parent, int child, Eigen::Vector3d xyz,
+                 Eigen::Vector3d axis) {
+    Joint j;
+    j.name = n;
+    j.type = t;
+    j.parent_link = parent;
+    j.child_link = child;
+    j.origin.translation() = xyz;
+    j.axis = axis;
+    m.links[child].parent_joint = static_cast<int>(m.joints.size());
+    m.joints.push_back(j);
+  };
+  add("j1", JointType::Revolute, 0, 1, {0, 0, 0.3}, Eigen::Vector3d::UnitZ());
+  add("j2", JointType::Revolute, 1, 2, {0, 0, 0.2}, Eigen::Vector3d::UnitY());
+  add("j3", JointType::Revolute, 2, 3, {0.4, 0, 0}, Eigen::Vector3d::UnitY());
+  add("j4", JointType::Revolute, 3, 4, {0.3, 0, 0}, Eigen::Vector3d::UnitX());
+  add("jt", JointType::Fixed, 4, 5, {0.1, 0, 0}, Eigen::Vector3d::UnitZ());
+  m.set_tip("tip");
+  return m;
+}
+
+PouringProblem problem() {
+  PouringProblem p;
+  p.robot = spatial_arm();
+  p.tip_T_container.translation() = Eigen::Vector3d(0.05, 0.0, 0.02);
+  p.tip_T_container.rotate(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()));
+  p.target_opening = Eigen::Vector3d(0.6, 0.2, 0.1);
+  p.duration = 0.2;
+  p.dt = 0.01;
+  p.phase1_duration = 0.1;
+  p.q1 = Eigen::VectorXd::Zero(4);
+  p.fill_limits_from_robot();
+  return p;
+}
+
+}  // namespace
+
+TEST(Guidance, DistanceToPolyline) {
+  std::vector<Eigen::Vector3d> c{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}};
+  Eigen::Vector3d y;
+  EXPECT_DOUBLE_EQ(distance_to_polyline(c, {0.5, 0.3, 0}, &y), 0.3);
+  EXPECT_TRUE(y.isApprox(Eigen::Vector3d(0.5, 0, 0)));
+  EXPECT_DOUBLE_EQ(distance_to_polyline(c, {2, 2, 0}), std::sqrt(2.0));  // beyond the end
+  EXPECT_DOUBLE_EQ(distance_to_polyline({{1, 2, 3}}, {1, 2, 5}), 2.0);    // single point
+}
+
+TEST(Guidance, ValueIsDistanceOfPosedCurve) {
+  PouringProblem p = problem();
+  TrajectoryKinematics kin(p);
+  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(p.steps(), 4);
+  kin.compute(q);
+  // At q = 0 the tip is at (0.8, 0, 0.5) with identity orientation; the container origin at
+  // tip + (0.05, 0, 0.02). A one-point "curve" at the container origin:
+  GuidanceEnergy e(2.0);
+  e.add_term(0, 3, {Eigen::Vector3d::Zero()});
+  const double expected = 2.0 * (Eigen::Vector3d(0.85, 0, 0.52) - p.target_opening).norm();
+  EXPECT_NEAR(e.evaluate(kin, nullptr), expected, 1e-12);
+  // Re-adding the same particle replaces its term.
+  e.add_term(0, 3, {Eigen::Vector3d::Zero()});
+  EXPECT_EQ(e.terms(), 1u);
+}
+
+TEST(Guidance, GradientMatchesCentralDifferences) {
+  // Tolerance 1e-5 relative (the bar for every energy): central differences with
+  // h = 1e-6 have truncation error ~h² |d³E| ≈ 1e-12 and rounding ~1e-16/h ≈ 1e-10,
+  // both far below it, away from the kinks of the distance (segment switches).
+  PouringProblem p = problem();
+  TrajectoryKinematics kin(p);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::MatrixXd q(p.steps(), 4);
+  for (int i = 0; i < q.size(); ++i) q.data()[i] = u(rng);
+  GuidanceEnergy e(1.5);
+  for (std::size_t j = 0; j < 30; ++j) {
+    std::vector<Eigen::Vector3d> curve;
+    Eigen::Vector3d x(0.02 * u(rng), 0.02 * u(rng), 0.1), v(0.5 * u(rng), 0.5 * u(rng), 0.3);
+    for (int k = 0; k < 8; ++k) {
+      const double t = 0.03 * k;
+      curve.push_back(x + v * t + 0.5 * Eigen::Vector3d(0, 0, -9.81) * t * t);
+    }
+    e.add_term(j, 1 + static_cast<int>(j % 15), curve);
+  }
+  kin.compute(q);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(q.rows(), q.cols());
+  const double e0 = e.evaluate(kin, &g);
+  EXPECT_GT(e0, 0.0);
+  const double h = 1e-6;
+  double worst = 0;
+  for (int i = 0; i < q.rows(); ++i)
+    for (int d = 0; d < q.cols(); ++d) {
+      Eigen::MatrixXd qp = q, qm = q;
+      qp(i, d) += h;
+      qm(i, d) -= h;
+      kin.compute(qp);
+      const double ep = e.evaluate(kin, nullptr);
+      kin.compute(qm);
+      const double em = e.evaluate(kin, nullptr);
+      const double fd = (ep - em) / (2 * h);
+      worst = std::max(worst, std::abs(fd - g(i, d)) / std::max(1.0, std::abs(fd)));
+    }
+  EXPECT_LT(worst, 1e-5);
+  // Rows without a term get no gradient.
+  EXPECT_EQ(g.row(0).norm(), 0.0);
+  EXPECT_EQ(g.row(20).norm(), 0.0);
+}
