@@ -2,6 +2,8 @@
 add_library(decant_cli_commands OBJECT
   commands.cpp
   cmd_info.cpp
+  progress.cpp
+  interrupt.cpp
 )
 target_include_directories(decant_cli_commands PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_cli_commands
