@@ -9,3 +9,8 @@ target_include_directories(decant_planner PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_planner
   PUBLIC decant_engine
   PRIVATE decant_warnings NLopt::nlopt)
+# Trajectory optimization (issue 6): energies, constraint families, the NLopt adapter.
+target_sources(decant_planner PRIVATE
+  problem.cpp energies/trajectory_kinematics.cpp energies/smooth.cpp energies/obstacle.cpp
+  energies/pouring.cpp energies/constraints.cpp nlopt_adapter.cpp optimizer.cpp
+  initialization.cpp)

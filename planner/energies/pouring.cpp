@@ -1,0 +1,47 @@
+#include "planner/energies/pouring.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace decant::planner {
+
+double OrientEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const {
+  const int p = kin.problem().phase_steps();
+  const double az = kin.axis(p).z();
+  if (grad) grad->row(p) += (2.0 * weight_ * az) * kin.axis_jacobian(p).row(2);
+  return weight_ * az * az;
+}
+
+double DirectionEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const {
+  const PouringProblem& pb = kin.problem();
+  const int p = pb.phase_steps();
+  const Eigen::Vector3d target = pb.target_opening;
+  if (partial_.size() != static_cast<std::size_t>(p + 1)) partial_.assign(p + 1, 0.0);
+  tbb::parallel_for(tbb::blocked_range<int>(1, p + 1, 32), [&](const tbb::blocked_range<int>& r) {
+    for (int i = r.begin(); i < r.end(); ++i) {
+      const Eigen::Vector3d dl = target - kin.opening(i);
+      const Eigen::Vector3d& a = kin.axis(i);
+      const double cr = dl.x() * a.y() - dl.y() * a.x();
+      partial_[i] = weight_ * cr * cr;
+      if (grad) {
+        const auto Jc = kin.opening_jacobian(i);  // d(dl)/dq = −Jc
+        const auto Ja = kin.axis_jacobian(i);
+        grad->row(i) += (2.0 * weight_ * cr) *
+                        (-Jc.row(0) * a.y() + dl.x() * Ja.row(1) + Jc.row(1) * a.x() -
+                         dl.y() * Ja.row(0));
+      }
+    }
+  });
+  partial_[0] = 0.0;
+  return detail::ordered_sum(partial_);
+}
+
+double HintEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const {
+  const PouringProblem& pb = kin.problem();
+  const int p = pb.phase_steps();
+  const Eigen::Vector3d dl = pb.target_opening - kin.opening(p);
+  if (grad) grad->row(p) += (-2.0 * w_) * (kin.opening_jacobian(p).transpose() * dl).transpose();
+  return w_ * dl.squaredNorm();
+}
+
+}  // namespace decant::planner

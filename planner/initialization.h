@@ -1,0 +1,50 @@
+// @file initialization.h
+// @brief Algorithm 1, lines 1–2 (paper §4.1): the two-pass initialization.
+//
+//   pass 1: Q_C1 = argmin c_obs + c_smooth + c_orient(q_P) + Σ_{i≤P} c_dir(q_i) + c_hint,
+//           w = problem.hint_weight_pass1 (1e3), from q_i = q_1 for every i;
+//   pass 2: Q_C2 = the same with w = problem.hint_weight_pass2 (0.1), from Q_C1.
+// Both subject to the hard limits and clearances of optimizer.h.
+//
+// Pass 1 must bring the source opening centre within problem.reach_tolerance of the
+// target's at row P; if it does not (the target is out of reach, or the constraints
+// forbid it) or pass 1 ends infeasible, the result is infeasible with a sentence saying
+// why, and pass 2 is not run.
+//
+// The planning loop (issue 7) builds its optimizer the same way, with
+// add_initialization_energies(..., include_hint = false) plus its c_guide*.
+#pragma once
+
+#include <string>
+
+#include "planner/optimizer.h"
+#include "planner/problem.h"
+#include "planner/trajectory.h"
+
+namespace decant::planner {
+
+// Adds obs_static, obs_self, smooth, orient, dir (weights from problem.weights) and, if
+// hint_weight > 0, hint with that weight.
+void add_initialization_energies(TrajectoryOptimizer& opt, const PouringProblem& problem,
+                                 double hint_weight);
+
+// What the source container does at row P of a trajectory.
+struct PhaseEndReport {
+  double opening_distance = 0.0;  // ‖c(q_P) − c_Os0‖ (m)
+  double axis_tilt_deg = 0.0;     // angle between the container axis and the horizontal plane
+};
+PhaseEndReport phase_end(TrajectoryKinematics& kin, const Eigen::MatrixXd& q);
+
+struct InitializationResult {
+  Trajectory q_c1, q_c2;       // q_c2 is empty if pass 2 did not run
+  SolveRecord pass1, pass2;
+  PhaseEndReport pass1_end, pass2_end;
+  bool pass2_run = false;
+  bool feasible = false;       // both passes feasible and pass 1 reached the target
+  std::string infeasible;      // why not
+  double seconds = 0.0;        // both passes
+};
+
+InitializationResult initialize(const PouringProblem& problem);
+
+}  // namespace decant::planner

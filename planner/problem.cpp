@@ -1,0 +1,83 @@
+#include "planner/problem.h"
+
+#include <cmath>
+
+#include "kernels/error.h"
+
+namespace decant::planner {
+
+int PouringProblem::steps() const {
+  DECANT_CHECK(dt > 0 && std::isfinite(dt), "problem: dt must be positive, got ", dt);
+  return static_cast<int>(std::lround(duration / dt)) + 1;
+}
+
+int PouringProblem::phase_steps() const {
+  DECANT_CHECK(dt > 0 && std::isfinite(dt), "problem: dt must be positive, got ", dt);
+  return static_cast<int>(std::lround(phase1_duration / dt));
+}
+
+void PouringProblem::fill_limits_from_robot() {
+  if (lower.size() == 0) lower = robot.lower_limits();
+  if (upper.size() == 0) upper = robot.upper_limits();
+  if (velocity.size() == 0) velocity = robot.velocity_limits();
+}
+
+namespace {
+void check_vector(const Eigen::VectorXd& v, int d, const char* what, bool allow_inf) {
+  if (v.size() != d) fail("problem: ", what, " has ", v.size(), " entries; expected D = ", d);
+  for (int k = 0; k < d; ++k)
+    if (std::isnan(v[k]) || (!allow_inf && !std::isfinite(v[k])))
+      fail("problem: ", what, "[", k, "] is ", v[k], "; expected a finite number");
+}
+}  // namespace
+
+void PouringProblem::validate() const {
+  const int d = robot.dofs();
+  if (d <= 0) fail("problem: the robot '", robot.name, "' has no movable joint on its chain");
+  if (!(dt > 0) || !std::isfinite(dt)) fail("problem: dt must be positive, got ", dt);
+  if (!(duration > 0) || !std::isfinite(duration))
+    fail("problem: duration T must be positive, got ", duration);
+  const int n = steps();
+  if (n < 3) fail("problem: T/dt gives N = ", n, " rows; expected at least 3");
+  const int p = phase_steps();
+  if (p < 1 || p > n - 1)
+    fail("problem: T_P1 = ", phase1_duration, " s gives P = ", p, "; expected 1 <= P <= N-1 = ",
+         n - 1, " (T_P1 must lie in (0, T])");
+  check_vector(q1, d, "q1", false);
+  check_vector(lower, d, "lower position limits", true);
+  check_vector(upper, d, "upper position limits", true);
+  check_vector(velocity, d, "velocity limits", true);
+  const auto names = robot.dof_names();
+  for (int k = 0; k < d; ++k) {
+    if (!(lower[k] <= upper[k]))
+      fail("problem: joint '", names[k], "' has lower limit ", lower[k], " > upper ", upper[k]);
+    if (!(velocity[k] > 0))
+      fail("problem: joint '", names[k], "' has velocity limit ", velocity[k], "; expected > 0");
+    if (q1[k] < lower[k] || q1[k] > upper[k])
+      fail("problem: q1 of joint '", names[k], "' is ", q1[k], ", outside its limits [", lower[k],
+           ", ", upper[k], "]");
+  }
+  if (!(safety_margin >= 0) || !std::isfinite(safety_margin))
+    fail("problem: safety margin must be >= 0, got ", safety_margin);
+  if (!(speed_floor > 0)) fail("problem: speed floor must be > 0, got ", speed_floor);
+  if (!(reach_tolerance > 0)) fail("problem: reach tolerance must be > 0, got ", reach_tolerance);
+  const int nl = static_cast<int>(robot.links.size());
+  for (std::size_t k = 0; k < spheres.spheres.size(); ++k) {
+    const auto& s = spheres.spheres[k];
+    if (s.link < 0 || s.link >= nl)
+      fail("problem: sphere ", k, " is on link ", s.link, "; the robot has ", nl, " links");
+    if (!(s.radius >= 0) || !s.centre.allFinite())
+      fail("problem: sphere ", k, " has radius ", s.radius, " or a non-finite centre");
+  }
+  const int ns = static_cast<int>(spheres.spheres.size());
+  for (const auto& [a, b] : spheres.self_pairs)
+    if (a < 0 || b < 0 || a >= ns || b >= ns || a == b)
+      fail("problem: self-collision pair (", a, ", ", b, ") is out of range for ", ns, " spheres");
+  if (!target_opening.allFinite() || !source_opening.allFinite())
+    fail("problem: the opening centres must be finite");
+  if (std::abs(source_axis().norm() - 1.0) > 1e-6)
+    fail("problem: the source opening frame's z axis has length ", source_axis().norm(),
+         "; expected a rotation matrix");
+}
+
+}  // namespace decant::planner
