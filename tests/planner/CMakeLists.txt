@@ -2,5 +2,6 @@ decant_add_test_executable(decant_planner_tests
   SOURCES
     trajectory_test.cpp
     streamline_analysis_test.cpp
+    guidance_test.cpp
     robot_model_test.cpp
   LIBS decant_planner)
