@@ -1,0 +1,132 @@
+// @file planning_loop.h
+// @brief Algorithm 1 of the paper end to end: the two-pass initialization, then
+//        simulate → analyse streamlines → re-optimize with c_guide* until the trajectory
+//        stops changing (§4.2).
+//
+// One simulation pass moves the source container's level set along T_Od(q_i) (poses per
+// row; the engine interpolates within a step) with the target and obstacles static, the
+// liquid seeded in the source cavity at q_1. The streamline analyser is a frame sink of
+// the simulator: it runs on its own node beside the next steps (engine/simulator.h), and
+// every particle whose free flight has ended gets its c_guide* term at once, while the
+// rest of the liquid still flows. Nothing waits for the pass to end but the optimizer.
+//
+// Iteration numbering follows the paper: iterations 1 and 2 are the initialization passes
+// (Q_C1, Q_C2; iteration 2 carries the outcome of simulating Q_C2), iteration k ≥ 3
+// optimizes (1) with (3) from Q_C(k−1), using the streamlines of simulating Q_C(k−1), and
+// then simulates its result Q_Ck for its outcome (and the next iteration's streamlines).
+// The loop stops when ‖Q_C(k−1) − Q_Ck‖ < stop_delta or after max_iterations.
+//
+// ‖ΔQ‖ is the root mean square over rows of the per-row joint distance (rad or m):
+// sqrt(Σ_i ‖q_i − q'_i‖² / N), so the threshold does not depend on N.
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engine/fluid_model.h"
+#include "kernels/level_set.h"
+#include "kernels/vec3.h"
+#include "planner/initialization.h"
+#include "planner/optimizer.h"
+#include "planner/problem.h"
+#include "planner/streamline_analysis.h"
+#include "planner/trajectory.h"
+
+namespace decant::planner {
+
+// The liquid side of a planning problem (io builds it from a scene).
+struct LiquidSetup {
+  // The liquid world: material, voxel size, step_dt = problem dt, every solid. The poses of
+  // solids[source_solid] are replaced by T_Od(q_i) in every pass; the others stay.
+  std::shared_ptr<const engine::FluidModel> model;
+  std::size_t source_solid = 0;
+  // Liquid particles in the source container's frame (seeded in its cavity); placed at
+  // T_Od(q_1) when a pass starts.
+  std::vector<kernels::Vec3f> particles;
+  // Cavities (negative inside) for the outcome: the source's in its own frame, the
+  // target's in its frame at target_pose.
+  std::shared_ptr<const kernels::LevelSet> source_cavity;
+  std::shared_ptr<const kernels::LevelSet> target_cavity;
+  kernels::Pose target_pose;
+};
+
+// Where the liquid ended after a pass, as fractions of the particle count.
+struct Outcome {
+  double in_target = 0, in_source = 0, spilled = 0;
+  std::size_t particles = 0;
+};
+
+struct PassProgress {
+  std::string label;  // e.g. "iteration 3: simulate"
+  long done = 0, total = 0;
+};
+
+struct LoopOptions {
+  int max_iterations = 8;          // refinement iterations (k ≥ 3) at most
+  double stop_delta = 0.01;        // ‖ΔQ‖ (rad, RMS over rows) that ends the loop
+  double guide_weight = 1.0;       // weight of c_guide*
+  StreamlineParams streamline;     // K, ε; dt and gravity are taken from the setup
+  const std::atomic<bool>* cancel = nullptr;              // polled every simulation step
+  std::function<void(const PassProgress&)> progress;      // called from the caller's thread
+};
+
+struct PassResult {
+  Outcome outcome;
+  std::size_t valid_streamlines = 0;    // particles with an S2 (paper Fig. 12 right)
+  std::size_t early_terms = 0;          // c_guide* terms built before the pass ended
+  double simulate_seconds = 0;          // the pass, wall clock (analysis overlapped)
+  double analyse_seconds = 0;           // time inside the analyser node
+  double cpu_seconds = 0;               // process CPU time during the pass
+  std::size_t analyser_bytes = 0;       // memory the analysis held
+  int steps = 0;
+  int max_pressure_iterations = 0;
+};
+
+struct LoopIteration {
+  int k = 0;
+  std::vector<TermValue> energies;      // at Q_Ck, per term
+  double delta_q = 0;                   // ‖Q_C(k−1) − Q_Ck‖ (iteration 1: from q_i = q_1)
+  bool simulated = false;               // iteration 1 is not simulated
+  PassResult pass;                      // the simulation of Q_Ck
+  double optimize_seconds = 0;
+  double wall_seconds = 0;
+  double busy_cores = 0;                // process CPU seconds / wall seconds
+  SolveRecord solve;                    // the optimization that produced Q_Ck
+  Trajectory trajectory;                // Q_Ck
+};
+
+struct PlanResult {
+  std::vector<LoopIteration> iterations;
+  Trajectory final_trajectory;
+  Outcome final_outcome;
+  bool converged = false;
+  bool feasible = false;
+  std::string infeasible;               // why not, when not feasible
+  double seconds = 0;
+};
+
+// Simulates `q` and analyses every particle's streamline; c_guide* terms go into `guide`
+// (if not null) as particles settle. Throws decant::Cancelled when options.cancel is set.
+PassResult simulate_pass(const PouringProblem& problem, const LiquidSetup& liquid,
+                         const Trajectory& q, const LoopOptions& options,
+                         class GuidanceEnergy* guide, const std::string& label);
+
+// Classifies particles (world) at the end of a pass, the source at `source_pose`.
+Outcome classify_outcome(const LiquidSetup& liquid, const std::vector<kernels::Vec3f>& positions,
+                         const kernels::Pose& source_pose);
+
+// T_Od(q) for every row of q (world <- source container).
+std::vector<kernels::Pose> container_poses(const PouringProblem& problem, const Trajectory& q);
+
+// Algorithm 1. `on_iteration` (optional) sees every iteration as soon as it is complete
+// (the CLI writes its record to disk there). Throws decant::Cancelled if cancelled.
+PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const LoopOptions& options,
+                const std::function<void(const LoopIteration&)>& on_iteration = {});
+
+// ‖a − b‖ as defined above.
+double trajectory_distance(const Trajectory& a, const Trajectory& b);
+
+}  // namespace decant::planner
