@@ -1,0 +1,80 @@
+#include "io/plan_record_io.h"
+
+#include <cmath>
+
+#include "io/solve_record_io.h"
+#include "kernels/error.h"
+
+namespace decant::io {
+namespace {
+nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
+}  // namespace
+
+nlohmann::json outcome_to_json(const planner::Outcome& o) {
+  return {{"in_target", o.in_target}, {"in_source", o.in_source}, {"spilled", o.spilled},
+          {"particles", o.particles}};
+}
+
+nlohmann::json iteration_to_json(const planner::LoopIteration& it) {
+  nlohmann::json energies = nlohmann::json::object();
+  for (const auto& t : it.energies) energies[t.name] = number(t.value);
+  nlohmann::json j;
+  j["k"] = it.k;
+  j["energies"] = energies;
+  j["delta_q"] = number(it.delta_q);
+  j["outcome"] = it.simulated ? outcome_to_json(it.pass.outcome) : nlohmann::json();
+  j["seconds"] = {{"simulate", it.pass.simulate_seconds},
+                  {"analyse", it.pass.analyse_seconds},
+                  {"optimize", it.optimize_seconds},
+                  {"wall", it.wall_seconds}};
+  j["busy_cores"] = number(it.busy_cores);
+  j["streamlines"] = {{"valid", it.pass.valid_streamlines}, {"early_terms", it.pass.early_terms}};
+  j["max_pressure_iterations"] = it.pass.max_pressure_iterations;
+  j["analyser_bytes"] = it.pass.analyser_bytes;
+  j["solve"] = solve_record_to_json(it.solve);
+  return j;
+}
+
+nlohmann::json plan_to_json(const planner::PlanResult& r) {
+  nlohmann::json j;
+  j["schema"] = "decant.plan/1";
+  j["feasible"] = r.feasible;
+  j["infeasible"] = r.infeasible;
+  j["converged"] = r.converged;
+  j["seconds"] = r.seconds;
+  j["iterations"] = nlohmann::json::array();
+  for (const auto& it : r.iterations) j["iterations"].push_back(iteration_to_json(it));
+  if (!r.iterations.empty() && r.iterations.back().simulated)
+    j["final"] = {{"outcome", outcome_to_json(r.final_outcome)}, {"iteration", r.iterations.back().k}};
+  else
+    j["final"] = nlohmann::json();
+  return j;
+}
+
+planner::LoopIteration iteration_from_json(const nlohmann::json& j) {
+  planner::LoopIteration it;
+  try {
+    it.k = j.at("k").get<int>();
+    it.delta_q = j.at("delta_q").is_null() ? NAN : j.at("delta_q").get<double>();
+    for (const auto& [name, v] : j.at("energies").items())
+      it.energies.push_back({name, v.is_null() ? NAN : v.get<double>()});
+    if (!j.at("outcome").is_null()) {
+      const auto& o = j.at("outcome");
+      it.simulated = true;
+      it.pass.outcome.in_target = o.at("in_target").get<double>();
+      it.pass.outcome.in_source = o.at("in_source").get<double>();
+      it.pass.outcome.spilled = o.at("spilled").get<double>();
+      it.pass.outcome.particles = o.at("particles").get<std::size_t>();
+    }
+    const auto& s = j.at("seconds");
+    it.pass.simulate_seconds = s.at("simulate").get<double>();
+    it.pass.analyse_seconds = s.at("analyse").get<double>();
+    it.optimize_seconds = s.at("optimize").get<double>();
+    it.wall_seconds = s.at("wall").get<double>();
+  } catch (const nlohmann::json::exception& e) {
+    fail("plan record: iteration entry is malformed: ", e.what());
+  }
+  return it;
+}
+
+}  // namespace decant::io

@@ -1,0 +1,38 @@
+// @file plan_record_io.h
+// @brief The record of a planning run (planner/planning_loop.h) as DIR/plan.json.
+//
+// Schema (fractions in [0, 1]; seconds wall clock; iterations 1 and 2 are the
+// initialization passes, iteration 2 carrying the outcome of simulating Q_C2):
+//   {"schema": "decant.plan/1",
+//    "feasible": bool, "infeasible": "...", "converged": bool, "seconds": s,
+//    "iterations": [{"k": 1,
+//                    "energies": {"smooth": …, "obs_static": …, "orient": …, "guide": …},
+//                    "delta_q": rad (RMS over rows),
+//                    "outcome": {"in_target", "in_source", "spilled", "particles"} | null,
+//                    "seconds": {"simulate", "analyse", "optimize", "wall"},
+//                    "busy_cores": CPU seconds / wall seconds,
+//                    "streamlines": {"valid", "early_terms"},
+//                    "max_pressure_iterations": n,
+//                    "analyser_bytes": n,
+//                    "solve": <solve record of io/solve_record_io.h>}, …],
+//    "final": {"outcome": {…}, "iteration": k}}
+#pragma once
+
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "planner/planning_loop.h"
+
+namespace decant::io {
+
+nlohmann::json outcome_to_json(const planner::Outcome& o);
+nlohmann::json iteration_to_json(const planner::LoopIteration& it);
+// The whole plan.json document from the iterations so far (`result` may be partial: the
+// CLI rewrites plan.json after every iteration so a stopped run keeps what it finished).
+nlohmann::json plan_to_json(const planner::PlanResult& result);
+// Reads back what iteration_to_json wrote, enough to resume: k, delta_q, outcome,
+// seconds. The trajectory of an iteration is stored beside it (trajectory_kNN.csv).
+planner::LoopIteration iteration_from_json(const nlohmann::json& j);
+
+}  // namespace decant::io
