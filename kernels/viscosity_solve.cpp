@@ -1,0 +1,427 @@
+#include "kernels/viscosity_solve.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "kernels/error.h"
+
+namespace decant::kernels {
+namespace {
+
+constexpr std::size_t kChunk = 4096;
+constexpr std::size_t kNc = kBlockVoxels;
+
+template <class F>
+void for_range(std::size_t n, std::size_t grain, bool threaded, F&& f) {
+  if (threaded && n > grain)
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain),
+                      [&](const tbb::blocked_range<std::size_t>& r) { f(r.begin(), r.end()); });
+  else
+    f(std::size_t{0}, n);
+}
+
+// Sum of f(i) over [0, n): fixed chunks summed in order, so the same for any thread count
+// (the pattern of kernels/pressure.cpp).
+template <class F>
+double det_sum(std::size_t n, bool threaded, F&& f) {
+  const std::size_t nchunks = (n + kChunk - 1) / kChunk;
+  std::vector<double> part(nchunks, 0.0);
+  for_range(nchunks, 1, threaded, [&](std::size_t c0, std::size_t c1) {
+    for (std::size_t c = c0; c < c1; ++c) {
+      double s = 0;
+      const std::size_t e = std::min(n, (c + 1) * kChunk);
+      for (std::size_t i = c * kChunk; i < e; ++i) s += f(i);
+      part[c] = s;
+    }
+  });
+  double s = 0;
+  for (double p : part) s += p;
+  return s;
+}
+
+// Global index of the cell at offset (d[0], d[1], d[2]) in {-1,0,1}^3 from local cell l of
+// block b, or -1 if that block is not allocated.
+inline long offset_cell(const SparseTopology& t, std::size_t b, Int3 l, int dx, int dy, int dz) {
+  const int x = l.x + dx, y = l.y + dy, z = l.z + dz;
+  const int bx = x >> 3, by = y >> 3, bz = z >> 3;  // -1, 0 or 1
+  if ((bx | by | bz) == 0) return static_cast<long>(b * kNc) + local_index(x, y, z);
+  const int nb = t.neighbour(b, bx, by, bz);
+  return nb < 0 ? -1 : static_cast<long>(nb) * kBlockVoxels + local_index(x, y, z);
+}
+inline long step(const SparseTopology& t, std::size_t b, Int3 l, int axis, int sign) {
+  int d[3] = {0, 0, 0};
+  d[axis] = sign;
+  return offset_cell(t, b, l, d[0], d[1], d[2]);
+}
+
+// Pairs of an edge: 0 = (x,y) on z-edges, 1 = (x,z) on y-edges, 2 = (y,z) on x-edges.
+constexpr int kAlpha[3] = {0, 0, 1};
+constexpr int kBeta[3] = {1, 2, 2};
+constexpr int pair_of(int a, int b) { return a + b - 1; }  // a != b
+
+inline double liquid_fraction(double phi, double h) { return std::clamp(0.5 - phi / h, 0.0, 1.0); }
+
+}  // namespace
+
+std::size_t ViscositySystem::memory_bytes() const {
+  std::size_t s = wc_.capacity() * 8 + phi_eff_.capacity() * 4 + solid_cell_.capacity() + work_blocks_.capacity() * 4;
+  for (int a = 0; a < 3; ++a) {
+    const std::size_t k = static_cast<std::size_t>(a);
+    s += dirichlet_[k].capacity() + (we_[k].capacity() + X_[k].capacity() + Tc_[k].capacity() + Te_[k].capacity()) * 8 +
+         (ca_[k].capacity() + cb_[k].capacity()) * 4;
+  }
+  s += row_axis_.capacity() + row_cell_.capacity() * 4 + row_nbr_.capacity() * 8 +
+       (mass_.capacity() + diag_.capacity() + x_.capacity() + r_.capacity() + z_.capacity() + p_.capacity() +
+        q_.capacity() + b_.capacity()) * 8;
+  return s;
+}
+
+void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& prm, std::span<const float> phi,
+                            const FaceArrays& fraction, const ViscosityOptions& opt, bool threaded) {
+  const std::size_t nb = topo.num_blocks(), nc = topo.num_cells();
+  DECANT_CHECK(phi.size() == nc && fraction[0].size() == nc && fraction[1].size() == nc && fraction[2].size() == nc,
+               "solve_viscosity: expected arrays of ", nc, " cells, got phi ", phi.size(), ", fraction ",
+               fraction[0].size());
+  DECANT_CHECK(prm.viscosity_cell.empty() || prm.viscosity_cell.size() == nc,
+               "solve_viscosity: viscosity_cell must be empty or hold ", nc, " values, got ", prm.viscosity_cell.size());
+  DECANT_CHECK(prm.h > 0 && prm.dt >= 0 && prm.density > 0, "solve_viscosity: expected h > 0, dt >= 0, density > 0, got h ",
+               prm.h, ", dt ", prm.dt, ", density ", prm.density);
+  topo_ = &topo;
+  const double h = prm.h, kappa = prm.dt / (prm.density * h * h);
+  const float thr = static_cast<float>(opt.solid_threshold);
+  auto mu = [&](long c) { return prm.viscosity_cell.empty() ? prm.viscosity : static_cast<double>(prm.viscosity_cell[static_cast<std::size_t>(c)]); };
+
+  solid_cell_.assign(nc, 0);
+  phi_eff_.resize(nc);
+  wc_.assign(nc, 0.0);
+  for (int a = 0; a < 3; ++a) {
+    const std::size_t k = static_cast<std::size_t>(a);
+    dirichlet_[k].resize(nc);
+    we_[k].assign(nc, 0.0);
+    ca_[k].assign(nc, 1.0f);
+    cb_[k].assign(nc, 1.0f);
+    X_[k].assign(nc, 0.0);
+    Tc_[k].assign(nc, 0.0);
+    Te_[k].assign(nc, 0.0);
+  }
+  // 1. Solid cells (mean open fraction of the six faces < 1/2) and Dirichlet faces.
+  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t b = b0; b < b1; ++b)
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+        const Int3 lc = local_coord(l);
+        float s = 0;
+        for (int a = 0; a < 3; ++a) {
+          const std::size_t k = static_cast<std::size_t>(a);
+          const long up = step(topo, b, lc, a, 1);
+          s += fraction[k][c] + (up >= 0 ? fraction[k][static_cast<std::size_t>(up)] : 1.0f);
+          dirichlet_[k][c] = fraction[k][c] < thr ? 1 : 0;
+        }
+        solid_cell_[c] = s < 3.0f ? 1 : 0;
+      }
+  });
+  // 2. The liquid level set extended one cell into the solid: a solid cell takes the
+  // smallest phi of its non-solid face neighbours (so wall edges count as liquid).
+  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t b = b0; b < b1; ++b)
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+        float v = phi[c];
+        if (solid_cell_[c]) {
+          const Int3 lc = local_coord(l);
+          for (int a = 0; a < 3; ++a)
+            for (int s = -1; s <= 1; s += 2) {
+              const long n = step(topo, b, lc, a, s);
+              if (n >= 0 && !solid_cell_[static_cast<std::size_t>(n)]) v = std::min(v, phi[static_cast<std::size_t>(n)]);
+            }
+        }
+        phi_eff_[c] = v;
+      }
+  });
+  auto pe = [&](long c) { return c >= 0 ? static_cast<double>(phi_eff_[static_cast<std::size_t>(c)]) : h; };
+  // 3. Stress weights of cells and edges, wall distance fractions, work blocks.
+  std::vector<uint8_t> work(nb, 0);
+  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t b = b0; b < b1; ++b) {
+      bool any = false;
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+        const Int3 lc = local_coord(l);
+        const double vc = liquid_fraction(pe(static_cast<long>(c)), h);
+        wc_[c] = 2.0 * kappa * mu(static_cast<long>(c)) * vc;
+        any = any || wc_[c] > 0;
+        for (int p = 0; p < 3; ++p) {
+          const int al = kAlpha[p], be = kBeta[p];
+          int da[3] = {0, 0, 0}, db[3] = {0, 0, 0};
+          da[al] = -1;
+          db[be] = -1;
+          const long cA = offset_cell(topo, b, lc, da[0], da[1], da[2]);                          // c - e_alpha
+          const long cB = offset_cell(topo, b, lc, db[0], db[1], db[2]);                          // c - e_beta
+          const long cAB = offset_cell(topo, b, lc, da[0] + db[0], da[1] + db[1], da[2] + db[2]);  // both
+          const double phie = 0.25 * (pe(static_cast<long>(c)) + pe(cA) + pe(cB) + pe(cAB));
+          const double ve = liquid_fraction(phie, h);
+          if (ve <= 0) continue;
+          double m = mu(static_cast<long>(c));
+          int nm = 1;
+          for (long q : {cA, cB, cAB})
+            if (q >= 0) {
+              m += mu(q);
+              ++nm;
+            }
+          m /= nm;
+          // theta of a pair (P on the + side, Q on the - side): wall distance / h.
+          auto theta = [&](int axis, long P, long Q) {
+            const std::size_t k = static_cast<std::size_t>(axis);
+            const bool dP = dirichlet_[k][static_cast<std::size_t>(P)] != 0;
+            const bool dQ = Q < 0 || dirichlet_[k][static_cast<std::size_t>(Q)] != 0;
+            if (dP == dQ) return 1.0;
+            const double fP = fraction[k][static_cast<std::size_t>(P)];
+            const double fQ = Q < 0 ? 1.0 : static_cast<double>(fraction[k][static_cast<std::size_t>(Q)]);
+            return std::clamp(fP + fQ - 0.5, opt.theta_min, 1.0);
+          };
+          const double ta = theta(al, static_cast<long>(c), cB), tb = theta(be, static_cast<long>(c), cA);
+          const std::size_t k = static_cast<std::size_t>(p);
+          we_[k][c] = kappa * m * ve * std::min(ta, tb);
+          ca_[k][c] = static_cast<float>(1.0 / ta);
+          cb_[k][c] = static_cast<float>(1.0 / tb);
+          any = any || we_[k][c] > 0;
+        }
+      }
+      work[b] = any ? 1 : 0;
+    }
+  });
+  work_blocks_.clear();
+  for (std::size_t b = 0; b < nb; ++b)
+    if (work[b]) work_blocks_.push_back(static_cast<uint32_t>(b));
+  // 4. Unknowns: open faces with liquid mass or a stressed control volume beside them,
+  // numbered by block, voxel, axis.
+  auto is_unknown = [&](std::size_t b, int l, int a, double* vf_out) {
+    const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+    const std::size_t k = static_cast<std::size_t>(a);
+    if (dirichlet_[k][c]) return false;
+    const Int3 lc = local_coord(l);
+    const long lo = step(topo, b, lc, a, -1);
+    const double vf = liquid_fraction(0.5 * (pe(lo) + pe(static_cast<long>(c))), h);
+    if (vf_out) *vf_out = vf;
+    if (vf > 0 || wc_[c] > 0 || (lo >= 0 && wc_[static_cast<std::size_t>(lo)] > 0)) return true;
+    for (int bb = 0; bb < 3; ++bb) {
+      if (bb == a) continue;
+      const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
+      if (we_[p][c] > 0) return true;
+      const long up = step(topo, b, lc, bb, 1);
+      if (up >= 0 && we_[p][static_cast<std::size_t>(up)] > 0) return true;
+    }
+    return false;
+  };
+  std::vector<uint32_t> count(nb + 1, 0);
+  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t b = b0; b < b1; ++b) {
+      uint32_t n = 0;
+      for (int l = 0; l < kBlockVoxels; ++l)
+        for (int a = 0; a < 3; ++a) n += is_unknown(b, l, a, nullptr) ? 1 : 0;
+      count[b + 1] = n;
+    }
+  });
+  for (std::size_t b = 0; b < nb; ++b) count[b + 1] += count[b];
+  const std::size_t n = count[nb];
+  row_axis_.resize(n);
+  row_cell_.resize(n);
+  row_nbr_.resize(3 * n);
+  mass_.resize(n);
+  diag_.resize(n);
+  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t b = b0; b < b1; ++b) {
+      std::size_t r = count[b];
+      for (int l = 0; l < kBlockVoxels; ++l)
+        for (int a = 0; a < 3; ++a) {
+          double vf = 0;
+          if (!is_unknown(b, l, a, &vf)) continue;
+          const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+          const Int3 lc = local_coord(l);
+          row_axis_[r] = static_cast<uint8_t>(a);
+          row_cell_[r] = static_cast<uint32_t>(c);
+          const long lo = step(topo, b, lc, a, -1);
+          row_nbr_[3 * r] = lo;
+          double d = std::max(vf, opt.min_mass);
+          mass_[r] = d;
+          d += wc_[c] + (lo >= 0 ? wc_[static_cast<std::size_t>(lo)] : 0.0);
+          int slot = 1;
+          for (int bb = 0; bb < 3; ++bb) {
+            if (bb == a) continue;
+            const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
+            const std::vector<float>& coef = a < bb ? ca_[p] : cb_[p];
+            const long up = step(topo, b, lc, bb, 1);
+            row_nbr_[3 * r + static_cast<std::size_t>(slot++)] = up;
+            d += static_cast<double>(coef[c]) * coef[c] * we_[p][c];
+            if (up >= 0) {
+              const std::size_t u = static_cast<std::size_t>(up);
+              d += static_cast<double>(coef[u]) * coef[u] * we_[p][u];
+            }
+          }
+          diag_[r] = d;
+          ++r;
+        }
+    }
+  });
+}
+
+void ViscositySystem::strains(bool threaded) {
+  const SparseTopology& topo = *topo_;
+  for_range(work_blocks_.size(), 2, threaded, [&](std::size_t w0, std::size_t w1) {
+    for (std::size_t w = w0; w < w1; ++w) {
+      const std::size_t b = work_blocks_[w];
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+        const Int3 lc = local_coord(l);
+        long up[3], lo[3];
+        for (int a = 0; a < 3; ++a) {
+          up[a] = step(topo, b, lc, a, 1);
+          lo[a] = step(topo, b, lc, a, -1);
+        }
+        auto X = [&](int a, long i) { return i >= 0 ? X_[static_cast<std::size_t>(a)][static_cast<std::size_t>(i)] : 0.0; };
+        for (int a = 0; a < 3; ++a)
+          Tc_[static_cast<std::size_t>(a)][c] = wc_[c] * (X(a, up[a]) - X_[static_cast<std::size_t>(a)][c]);
+        for (int p = 0; p < 3; ++p) {
+          const std::size_t k = static_cast<std::size_t>(p);
+          const int al = kAlpha[p], be = kBeta[p];
+          const double we = we_[k][c];
+          Te_[k][c] = we == 0 ? 0.0
+                              : we * (ca_[k][c] * (X_[static_cast<std::size_t>(al)][c] - X(al, lo[be])) +
+                                      cb_[k][c] * (X_[static_cast<std::size_t>(be)][c] - X(be, lo[al])));
+        }
+      }
+    }
+  });
+}
+
+void ViscositySystem::gather(std::vector<double>& y, bool threaded) {
+  const std::size_t n = unknowns();
+  y.resize(n);
+  for_range(n, 2048, threaded, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) {
+      const int a = row_axis_[r];
+      const std::size_t c = row_cell_[r];
+      const std::vector<double>& tc = Tc_[static_cast<std::size_t>(a)];
+      const long lo = row_nbr_[3 * r];
+      double v = (lo >= 0 ? tc[static_cast<std::size_t>(lo)] : 0.0) - tc[c];
+      int slot = 1;
+      for (int bb = 0; bb < 3; ++bb) {
+        if (bb == a) continue;
+        const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
+        const std::vector<float>& coef = a < bb ? ca_[p] : cb_[p];
+        const std::vector<double>& te = Te_[p];
+        const long up = row_nbr_[3 * r + static_cast<std::size_t>(slot++)];
+        v += coef[c] * te[c];
+        if (up >= 0) v -= coef[static_cast<std::size_t>(up)] * te[static_cast<std::size_t>(up)];
+      }
+      y[r] = v;
+    }
+  });
+}
+
+void ViscositySystem::apply(const std::vector<double>& x, std::vector<double>& y, bool with_mass, bool threaded) {
+  const std::size_t n = unknowns();
+  DECANT_CHECK(x.size() == n, "ViscositySystem::apply: expected ", n, " values, got ", x.size());
+  for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) X_[row_axis_[r]][row_cell_[r]] = x[r];
+  });
+  strains(threaded);
+  gather(y, threaded);
+  if (with_mass)
+    for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+      for (std::size_t r = r0; r < r1; ++r) y[r] += mass_[r] * x[r];
+    });
+}
+
+void ViscositySystem::apply_dirichlet(const FaceArrays& values, std::vector<double>& y, bool threaded) {
+  const std::size_t nc = topo_->num_cells();
+  for (std::size_t a = 0; a < 3; ++a) {
+    std::vector<double>& X = X_[a];
+    const std::vector<uint8_t>& d = dirichlet_[a];
+    const std::vector<float>& v = values[a];
+    DECANT_CHECK(v.size() == nc, "solve_viscosity: expected solid velocities for ", nc, " cells, got ", v.size());
+    for_range(nc, 1 << 14, threaded, [&](std::size_t i0, std::size_t i1) {
+      for (std::size_t i = i0; i < i1; ++i) X[i] = d[i] ? static_cast<double>(v[i]) : 0.0;
+    });
+  }
+  strains(threaded);
+  gather(y, threaded);
+  for (std::size_t a = 0; a < 3; ++a) std::fill(X_[a].begin(), X_[a].end(), 0.0);
+}
+
+ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParams& prm, std::span<const float> phi,
+                                const FaceArrays& fraction, const FaceArrays& u_solid, FaceArrays& u,
+                                const ViscosityOptions& opt, ViscositySystem& S, bool threaded) {
+  ViscosityResult res;
+  if (prm.viscosity_cell.empty() && prm.viscosity == 0) {
+    res.skipped = true;
+    return res;
+  }
+  const std::size_t nc = topo.num_cells();
+  DECANT_CHECK(u[0].size() == nc && u[1].size() == nc && u[2].size() == nc, "solve_viscosity: expected velocities for ",
+               nc, " cells, got ", u[0].size());
+  S.build(topo, prm, phi, fraction, opt, threaded);
+  const std::size_t n = S.unknowns();
+  res.unknowns = n;
+  if (n == 0) return res;
+  // b = M u* - K g (g: the solid's velocity on Dirichlet faces); x0 = u*.
+  S.apply_dirichlet(u_solid, S.q_, threaded);
+  S.b_.resize(n);
+  S.x_.resize(n);
+  for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) {
+      S.x_[r] = u[S.row_axis_[r]][S.row_cell_[r]];
+      S.b_[r] = S.mass_[r] * S.x_[r] - S.q_[r];
+    }
+  });
+  S.apply(S.x_, S.q_, true, threaded);
+  S.r_.resize(n);
+  S.z_.resize(n);
+  S.p_.resize(n);
+  for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) {
+      S.r_[r] = S.b_[r] - S.q_[r];
+      S.z_[r] = S.r_[r] / S.diag_[r];
+      S.p_[r] = S.z_[r];
+    }
+  });
+  const double bnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return S.b_[i] * S.b_[i]; }));
+  double rnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.r_[i]; }));
+  int it = 0;
+  if (bnorm > 0 && rnorm > opt.tolerance * bnorm) {
+    double rz = det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.z_[i]; });
+    while (it < opt.max_iterations) {
+      S.apply(S.p_, S.q_, true, threaded);
+      const double pAp = det_sum(n, threaded, [&](std::size_t i) { return S.p_[i] * S.q_[i]; });
+      if (!(pAp > 0)) break;
+      const double alpha = rz / pAp;
+      for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+        for (std::size_t r = r0; r < r1; ++r) {
+          S.x_[r] += alpha * S.p_[r];
+          S.r_[r] -= alpha * S.q_[r];
+          S.z_[r] = S.r_[r] / S.diag_[r];
+        }
+      });
+      ++it;
+      rnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.r_[i]; }));
+      if (rnorm <= opt.tolerance * bnorm) break;
+      const double rz_new = det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.z_[i]; });
+      const double beta = rz_new / rz;
+      rz = rz_new;
+      for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+        for (std::size_t r = r0; r < r1; ++r) S.p_[r] = S.z_[r] + beta * S.p_[r];
+      });
+    }
+  }
+  res.iterations = it;
+  res.residual = bnorm > 0 ? rnorm / bnorm : 0.0;
+  for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) u[S.row_axis_[r]][S.row_cell_[r]] = static_cast<float>(S.x_[r]);
+  });
+  return res;
+}
+
+}  // namespace decant::kernels

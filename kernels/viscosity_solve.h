@@ -1,0 +1,136 @@
+// @file viscosity_solve.h
+// @brief Implicit viscosity with the full stress tensor and a traction-free free surface:
+// the variational method of Batty & Bridson 2008, "Accurate viscous free surfaces for
+// buckling, coiling, and rotating liquids" (SCA 2008).
+//
+// One implicit step of u** - u* = (dt/rho) div(mu (grad u** + grad u**^T)) is the
+// minimiser over the MAC face velocities u of
+//   1/2 sum_f m_f (u_f - u*_f)^2 + (dt/(rho h^2)) [ sum_c mu_c V_c sum_a (D_a u)_c^2
+//                                                  + 1/2 sum_e mu_e V_e theta_e (S u)_e^2 ]
+// with the normal strains D_a u = u_a(upper face) - u_a(lower face) at cell centres
+// (tau_xx, tau_yy, tau_zz) and the shear strains S u = du_a/db + du_b/da (times h) at the
+// edges (tau_xy on z-edges, tau_xz on y-edges, tau_yz on x-edges). V_c, V_e and the face
+// masses m_f are liquid volume fractions of the control volumes, from the level set:
+// V = clamp(1/2 - phi/h, 0, 1) with phi averaged to the cell, face (2 cells) or edge
+// (4 cells). Stress terms vanish outside the liquid, which makes the free surface
+// traction-free (rigid motions cost nothing, unlike a per-component Laplacian).
+//
+// Solids: a face whose open fraction is < 1/2 is a Dirichlet face at the solid's velocity
+// (no-slip at the solid's own, possibly moving, velocity). The liquid level set is
+// extended one cell into solid cells so that wall edges carry the full shear. Where a
+// shear pair joins an unknown face to a Dirichlet face, the wall sits at theta h from the
+// unknown face (theta = f_unknown + f_dirichlet - 1/2, clamped to [theta_min, 1], from
+// the open fractions): the pair's difference is scaled by 1/theta and the edge's weight
+// by theta (the ghost-fluid treatment of a Dirichlet wall; exact position for walls on
+// grid planes, first order otherwise). The matrix A = M + K stays symmetric positive
+// definite; it is solved by conjugate gradients with a Jacobi preconditioner.
+//
+// mu may vary per cell (`viscosity_cell`, e.g. transferred from particles); edges take
+// the mean of their 4 cells. mu == 0 everywhere returns at once without touching u.
+//
+// Determinism: unknowns are numbered by block, voxel, then axis; strains are gathered,
+// every dot product sums fixed chunks in a fixed order: the result does not depend on the
+// thread count. Unconditionally stable: the solve never raises the kinetic energy
+// sum m_f u_f^2 when the solids are at rest (A >= M in the SPD order).
+//
+// @code
+//   kernels::ViscosityParams p{h, dt, rho, mu};
+//   kernels::ViscositySystem ws;  // keep between steps: buffers are reused
+//   kernels::ViscosityResult r = kernels::solve_viscosity(topo, p, phi, fraction, u_solid,
+//                                                         u, {}, ws);
+// @endcode
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "kernels/sparse_grid.h"
+#include "kernels/transfer.h"
+
+namespace decant::kernels {
+
+struct ViscosityParams {
+  double h = 0.04;           // voxel size, m
+  double dt = 0.01;          // time step, s
+  double density = 1000.0;   // kg/m^3
+  double viscosity = 0.0;    // dynamic viscosity mu, Pa s (used where viscosity_cell is empty)
+  std::span<const float> viscosity_cell;  // optional: mu per cell (num_cells values), Pa s
+};
+
+struct ViscosityOptions {
+  double tolerance = 1e-6;     // relative residual |b - A x|_2 / |b|_2 (b = M u* + Dirichlet terms)
+  int max_iterations = 500;
+  double solid_threshold = 0.5;  // faces with open fraction below this are Dirichlet (solid)
+  double theta_min = 0.1;      // floor of the wall distance fraction (bounds 1/theta)
+  double min_mass = 1e-3;      // mass floor of unknown faces in air next to stressed liquid
+};
+
+struct ViscosityResult {
+  int iterations = 0;
+  double residual = 0;         // final relative residual
+  std::size_t unknowns = 0;    // face velocities solved for
+  bool skipped = false;        // mu == 0: nothing done
+};
+
+// The discrete system of one solve (and the reusable buffers). build() sets it up from the
+// geometry; apply() is the matrix-free product with A (or with K only) on vectors over the
+// unknowns. Public so that tests can check symmetry, null space and dissipation.
+class ViscositySystem {
+ public:
+  void build(const SparseTopology& topo, const ViscosityParams& params, std::span<const float> phi,
+             const FaceArrays& fraction, const ViscosityOptions& options, bool threaded = true);
+
+  std::size_t unknowns() const { return row_cell_.size(); }
+  int row_axis(std::size_t r) const { return row_axis_[r]; }
+  std::size_t row_cell(std::size_t r) const { return row_cell_[r]; }
+  // Mass m_f (liquid fraction of the face's control volume, floored) of each unknown.
+  const std::vector<double>& mass() const { return mass_; }
+  const std::vector<double>& diagonal() const { return diag_; }
+  // Dirichlet (solid) face: its velocity is the solid's, not solved for.
+  bool dirichlet(int axis, std::size_t cell) const { return dirichlet_[static_cast<std::size_t>(axis)][cell] != 0; }
+
+  // y = A x (with_mass) or y = K x (the stress part), Dirichlet faces held at 0.
+  void apply(const std::vector<double>& x, std::vector<double>& y, bool with_mass, bool threaded = true);
+  // (K g) restricted to the unknowns, g = `values` on Dirichlet faces and 0 elsewhere.
+  void apply_dirichlet(const FaceArrays& values, std::vector<double>& y, bool threaded = true);
+
+  std::size_t memory_bytes() const;
+
+ private:
+  void strains(bool threaded);                       // X -> Tc, Te (work blocks)
+  void gather(std::vector<double>& y, bool threaded);  // Tc, Te -> y (unknown rows)
+
+  const SparseTopology* topo_ = nullptr;
+  std::array<std::vector<uint8_t>, 3> dirichlet_;
+  std::vector<double> wc_;                 // 2 k mu_c V_c per cell, k = dt / (rho h^2)
+  std::array<std::vector<double>, 3> we_;  // k mu_e V_e theta_e per edge (pairs xy, xz, yz)
+  std::array<std::vector<float>, 3> ca_, cb_;  // 1/theta of the pair's first / second difference
+  std::array<std::vector<double>, 3> X_, Tc_, Te_;
+  std::vector<uint32_t> work_blocks_;      // blocks holding a nonzero stress weight
+  std::vector<uint8_t> row_axis_;
+  std::vector<uint32_t> row_cell_;
+  std::vector<int64_t> row_nbr_;           // 3 per row: cell - e_a, cell + e_b1, cell + e_b2
+  std::vector<double> mass_, diag_;
+  std::vector<float> phi_eff_;
+  std::vector<uint8_t> solid_cell_;
+  // PCG vectors.
+  std::vector<double> x_, r_, z_, p_, q_, b_;
+  friend ViscosityResult solve_viscosity(const SparseTopology&, const ViscosityParams&, std::span<const float>,
+                                         const FaceArrays&, const FaceArrays&, FaceArrays&,
+                                         const ViscosityOptions&, ViscositySystem&, bool);
+};
+
+// Solves the implicit viscous step in place: u holds u* on entry (after gravity) and u**
+// on return on every unknown face (other faces are left as they were). phi: liquid level
+// set at cell centres (negative inside), fraction / u_solid: open face fractions and the
+// solid's velocity on each face (kernels/solids.h). Throws decant::Error on bad sizes.
+ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParams& params,
+                                std::span<const float> phi, const FaceArrays& fraction,
+                                const FaceArrays& u_solid, FaceArrays& u,
+                                const ViscosityOptions& options, ViscositySystem& ws,
+                                bool threaded = true);
+
+}  // namespace decant::kernels

@@ -1,0 +1,342 @@
+// Tests of the variational viscosity solve (kernels/viscosity_solve.h): the discrete
+// operator against its algebraic properties (symmetry, rigid null space, dissipation) and
+// the solve against analytic steady flows between plates. Each states its tolerance.
+#include "kernels/viscosity_solve.h"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <functional>
+#include <random>
+
+#include "kernels/solids.h"
+
+using namespace decant::kernels;
+
+namespace {
+
+// A topology over the cells of [lo, hi) (cell coordinates), dilated by 2, with phi from an
+// analytic signed distance (clamped to +-h like the engine's level set) and open space or
+// walls for the solids.
+struct Grid {
+  double h = 0.05;
+  SparseTopology topo;
+  std::vector<float> phi;
+  FaceArrays fraction, u_solid, u;
+
+  Grid(Int3 lo, Int3 hi, double h_, const std::function<double(const Eigen::Vector3d&)>& sdf,
+       const SolidSet* solids = nullptr)
+      : h(h_) {
+    std::vector<Int3> cells;
+    for (int i = lo.x; i < hi.x; ++i)
+      for (int j = lo.y; j < hi.y; ++j)
+        for (int k = lo.z; k < hi.z; ++k) cells.push_back({i, j, k});
+    topo.rebuild(cells, 2);
+    const std::size_t nc = topo.num_cells();
+    phi.resize(nc);
+    for (std::size_t b = 0; b < topo.num_blocks(); ++b)
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const Eigen::Vector3d x = centre(b * kBlockVoxels + static_cast<std::size_t>(l));
+        phi[b * kBlockVoxels + static_cast<std::size_t>(l)] = static_cast<float>(std::clamp(sdf(x), -h, h));
+      }
+    if (solids) {
+      solid_face_fractions(topo, h, *solids, fraction, u_solid, false);
+    } else {
+      for (auto& f : fraction) f.assign(nc, 1.0f);
+      for (auto& f : u_solid) f.assign(nc, 0.0f);
+    }
+    for (auto& f : u) f.assign(nc, 0.0f);
+  }
+  Int3 coord(std::size_t cell) const {
+    const Int3 o = topo.origin(cell / kBlockVoxels), c = local_coord(static_cast<int>(cell % kBlockVoxels));
+    return {o.x + c.x, o.y + c.y, o.z + c.z};
+  }
+  Eigen::Vector3d centre(std::size_t cell) const {
+    const Int3 c = coord(cell);
+    return (Eigen::Vector3d(c.x, c.y, c.z) + Eigen::Vector3d::Constant(0.5)) * h;
+  }
+  // Centre of the lower `axis` face of `cell`.
+  Eigen::Vector3d face(int axis, std::size_t cell) const {
+    Eigen::Vector3d x = centre(cell);
+    x[axis] -= 0.5 * h;
+    return x;
+  }
+  // The unknowns' values of a velocity field.
+  std::vector<double> sample(const ViscositySystem& s, const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& f) const {
+    std::vector<double> x(s.unknowns());
+    for (std::size_t r = 0; r < x.size(); ++r) x[r] = f(face(s.row_axis(r), s.row_cell(r)))[s.row_axis(r)];
+    return x;
+  }
+};
+
+double dot(const std::vector<double>& a, const std::vector<double>& b) {
+  double s = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
+  return s;
+}
+double max_abs(const std::vector<double>& a) {
+  double m = 0;
+  for (double v : a) m = std::max(m, std::abs(v));
+  return m;
+}
+
+double ball(const Eigen::Vector3d& x, const Eigen::Vector3d& c, double r) { return (x - c).norm() - r; }
+
+std::vector<double> random_vector(std::size_t n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> d(-1, 1);
+  std::vector<double> v(n);
+  for (double& x : v) x = d(rng);
+  return v;
+}
+
+}  // namespace
+
+// Symmetry: x^T A y = y^T A x for random x, y, on a ball of liquid resting against a wall
+// off the grid planes (Dirichlet faces, theta != 1/2) with a viscosity that varies per
+// cell. A is assembled from the same float coefficients in S and S^T, so the two sides
+// differ only by the rounding of the two sums: tolerance 1e-12 relative.
+TEST(ViscositySolve, OperatorIsSymmetric) {
+  SolidSet walls;
+  walls.walls = {true, Eigen::Vector3d(-0.013, -1, -1), Eigen::Vector3d(1, 1, 1)};
+  Grid g({-2, -6, -6}, {10, 6, 6}, 0.05, [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0.2, 0, 0), 0.24); },
+         &walls);
+  std::vector<float> mu(g.topo.num_cells());
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> d(0.1f, 2.0f);
+  for (float& m : mu) m = d(rng);
+  ViscosityParams p{g.h, 0.01, 1000.0, 0.0, mu};
+  ViscositySystem s;
+  s.build(g.topo, p, g.phi, g.fraction, {});
+  ASSERT_GT(s.unknowns(), 1000u);
+  std::size_t dirichlet_next_to_liquid = 0;
+  for (std::size_t c = 0; c < g.topo.num_cells(); ++c)
+    if (s.dirichlet(0, c) && g.phi[c] < 0) ++dirichlet_next_to_liquid;
+  EXPECT_GT(dirichlet_next_to_liquid, 0u);  // the wall is in the system
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    const std::vector<double> x = random_vector(s.unknowns(), seed), y = random_vector(s.unknowns(), seed + 100);
+    std::vector<double> Ax, Ay;
+    s.apply(x, Ax, true);
+    s.apply(y, Ay, true);
+    const double xAy = dot(x, Ay), yAx = dot(y, Ax);
+    EXPECT_NEAR(xAy, yAx, 1e-12 * std::sqrt(dot(x, Ax) * dot(y, Ay))) << seed;
+  }
+}
+
+// Rigid motions cost nothing: K (the stress part) maps a translation and a rotation about
+// an arbitrary point to zero on a free ball in open space, while a shear flow of the same
+// magnitude does not (so the check can fail). Rigid fields are linear, for which the
+// discrete strains are exact: only rounding remains, tolerance 1e-10 of the shear response.
+TEST(ViscositySolve, RigidMotionsAreInTheNullSpace) {
+  Grid g({-6, -6, -6}, {6, 6, 6}, 0.05, [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0.01, -0.02, 0.0), 0.26); });
+  ViscosityParams p{g.h, 0.01, 1000.0, 0.5, {}};
+  ViscositySystem s;
+  s.build(g.topo, p, g.phi, g.fraction, {});
+  const Eigen::Vector3d w(0.3, -0.5, 0.7), c(0.04, 0.1, -0.03), v(1, 2, 3);
+  const auto shear = g.sample(s, [](const Eigen::Vector3d& x) { return Eigen::Vector3d(x.y() * 10, 0, 0); });
+  const auto trans = g.sample(s, [&](const Eigen::Vector3d&) { return v; });
+  const auto rot = g.sample(s, [&](const Eigen::Vector3d& x) { return Eigen::Vector3d(w.cross(x - c)); });
+  std::vector<double> Ks, Kt, Kr;
+  s.apply(shear, Ks, false);
+  s.apply(trans, Kt, false);
+  s.apply(rot, Kr, false);
+  const double ref = max_abs(Ks);
+  EXPECT_GT(ref, 1e-4);
+  EXPECT_LE(max_abs(Kt), 1e-10 * ref);
+  EXPECT_LE(max_abs(Kr), 1e-10 * ref);
+}
+
+// Dissipation: x^T K x >= 0 for random x (K is a weighted sum of squares; rounding only:
+// tolerance -1e-14 |x|^2), and a solve with solids at rest never raises the kinetic energy
+// sum m u^2: (M + K)^-1 M is a contraction in the M-norm. The solve tolerance 1e-10
+// bounds the error of the energy by ~1e-9 relative; the viscous loss must also be real
+// (> 1% for this random field at mu = 5 Pa s).
+TEST(ViscositySolve, DissipationIsNonNegative) {
+  SolidSet walls;
+  walls.walls = {true, Eigen::Vector3d(-1, -1, -0.27), Eigen::Vector3d(1, 1, 1)};
+  Grid g({-6, -6, -6}, {6, 6, 6}, 0.05, [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0, 0, -0.1), 0.2); },
+         &walls);
+  ViscosityParams p{g.h, 0.01, 1000.0, 5.0, {}};
+  ViscositySystem s;
+  s.build(g.topo, p, g.phi, g.fraction, {});
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    const auto x = random_vector(s.unknowns(), seed);
+    std::vector<double> Kx;
+    s.apply(x, Kx, false);
+    EXPECT_GE(dot(x, Kx), -1e-14 * dot(x, x));
+  }
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> d(-1, 1);
+  for (auto& a : g.u)
+    for (float& x : a) x = d(rng);
+  auto energy = [&] {
+    double e = 0;
+    for (std::size_t r = 0; r < s.unknowns(); ++r) {
+      const double v = g.u[static_cast<std::size_t>(s.row_axis(r))][s.row_cell(r)];
+      e += s.mass()[r] * v * v;
+    }
+    return e;
+  };
+  const double e0 = energy();
+  ViscosityOptions o;
+  o.tolerance = 1e-10;
+  const ViscosityResult r = solve_viscosity(g.topo, p, g.phi, g.fraction, g.u_solid, g.u, o, s);
+  EXPECT_LE(r.residual, 1e-10);
+  const double e1 = energy();
+  EXPECT_LE(e1, e0 * (1 + 1e-9));
+  EXPECT_LT(e1, 0.99 * e0);
+}
+
+// mu = 0 skips the kernel: u is untouched and nothing is built.
+TEST(ViscositySolve, ZeroViscositySkips) {
+  Grid g({-4, -4, -4}, {4, 4, 4}, 0.05, [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d::Zero(), 0.15); });
+  for (auto& a : g.u) std::fill(a.begin(), a.end(), 0.25f);
+  ViscositySystem s;
+  const ViscosityResult r = solve_viscosity(g.topo, {g.h, 0.01, 1000.0, 0.0, {}}, g.phi, g.fraction, g.u_solid, g.u, {}, s);
+  EXPECT_TRUE(r.skipped);
+  EXPECT_EQ(r.unknowns, 0u);
+  for (const auto& a : g.u)
+    for (float v : a) ASSERT_EQ(v, 0.25f);
+}
+
+namespace {
+
+// Liquid between plates y = 0 and y = H (walls on grid planes), a slab of length L (x) and
+// thickness Z (z) with free surfaces at its x and z ends. The x-velocity profile is taken
+// across the middle (x = L/2), where the ends' influence has decayed (~exp(-pi L / 2H)).
+struct Channel {
+  static constexpr int kH = 16, kL = 96, kZ = 4;
+  double h = 0.01;
+  SolidSet walls;
+  std::unique_ptr<Grid> g;
+  Channel() {
+    walls.walls = {true, Eigen::Vector3d(-10, 0, -10), Eigen::Vector3d(10, kH * h, 10)};
+    const Eigen::Vector3d lo(0, -1, 0), hi(kL * h, 1, kZ * h);
+    g = std::make_unique<Grid>(Int3{0, 0, 0}, Int3{kL, kH, kZ}, h,
+                               [lo, hi](const Eigen::Vector3d& x) { return sdf::box(x, lo, hi); }, &walls);
+  }
+  // Relative L2 error of u_x over the column (i = L/2, all j, k = Z/2) against f(y).
+  double error(const std::function<double(double)>& f) const {
+    double e = 0, n = 0;
+    for (int j = 0; j < kH; ++j) {
+      const long c = g->topo.cell_index({kL / 2, j, kZ / 2}, -1);
+      const double y = (j + 0.5) * h, v = g->u[0][static_cast<std::size_t>(c)];
+      e += (v - f(y)) * (v - f(y));
+      n += f(y) * f(y);
+    }
+    return std::sqrt(e / n);
+  }
+};
+
+}  // namespace
+
+// Poiseuille: a body force g along x (u* = g dt) and one implicit step of dt = 1e3 s
+// reach the steady state mu u'' = -rho g (the transient decays like exp(-dt nu pi^2/H^2),
+// i.e. completely). Analytic profile u = rho g y (H - y) / (2 mu). The discretization is
+// second order (no-slip on the wall planes through theta = 1/2): the bound is 5%
+// L2; the measured error is ~0.4%.
+TEST(ViscositySolve, PoiseuilleBetweenPlatesMatchesTheAnalyticProfile) {
+  Channel ch;
+  const double mu = 1.0, rho = 1000.0, g = 0.01, dt = 1e3, H = Channel::kH * ch.h;
+  for (float& v : ch.g->u[0]) v = static_cast<float>(g * dt);
+  ViscosityOptions o;
+  o.tolerance = 1e-9;
+  o.max_iterations = 20000;
+  ViscositySystem s;
+  const ViscosityResult r = solve_viscosity(ch.g->topo, {ch.h, dt, rho, mu, {}}, ch.g->phi, ch.g->fraction,
+                                            ch.g->u_solid, ch.g->u, o, s);
+  EXPECT_LE(r.residual, 1e-9);
+  const double err = ch.error([&](double y) { return rho * g * y * (H - y) / (2 * mu); });
+  RecordProperty("l2_error", std::to_string(err));
+  EXPECT_LE(err, 0.05);
+  std::printf("poiseuille: %d iterations, relative L2 error %.4f\n", r.iterations, err);
+  // Control: with the wall treatment off (theta = 1: no-slip at the solid face centres,
+  // h/2 inside the plates) the same check fails, so it measures the boundary condition.
+  Channel st;
+  for (float& v : st.g->u[0]) v = static_cast<float>(g * dt);
+  o.theta_min = 1.0;
+  solve_viscosity(st.g->topo, {st.h, dt, rho, mu, {}}, st.g->phi, st.g->fraction, st.g->u_solid, st.g->u, o, s);
+  const double err_staircase = st.error([&](double y) { return rho * g * y * (H - y) / (2 * mu); });
+  EXPECT_GT(err_staircase, 0.05);
+  std::printf("poiseuille, staircase walls: relative L2 error %.4f\n", err_staircase);
+}
+
+// Couette: the upper plate moves at U along x (the solid velocity on its faces), the lower
+// one rests; from rest, one step of dt = 1e3 s gives the steady linear profile U y / H.
+// Tolerance 5% L2 (the issue's); linear fields are exact for the interior stencil, so the
+// error measures the wall treatment and the ends.
+TEST(ViscositySolve, CouetteBetweenPlatesMatchesTheAnalyticProfile) {
+  Channel ch;
+  const double U = 0.2, H = Channel::kH * ch.h;
+  for (std::size_t c = 0; c < ch.g->topo.num_cells(); ++c)
+    if (ch.g->face(0, c).y() > H) ch.g->u_solid[0][c] = static_cast<float>(U);
+  ViscosityOptions o;
+  o.tolerance = 1e-9;
+  o.max_iterations = 20000;
+  ViscositySystem s;
+  const ViscosityResult r = solve_viscosity(ch.g->topo, {ch.h, 1e3, 1000.0, 1.0, {}}, ch.g->phi, ch.g->fraction,
+                                            ch.g->u_solid, ch.g->u, o, s);
+  EXPECT_LE(r.residual, 1e-9);
+  const double err = ch.error([&](double y) { return U * y / H; });
+  EXPECT_LE(err, 0.05);
+  std::printf("couette: %d iterations, relative L2 error %.4f\n", r.iterations, err);
+}
+
+// The same solve with one thread and with two gives bitwise the same velocities (gathers
+// and fixed-order chunked dot products), and stays within a bounded iteration count at
+// mu = 5 Pa s, dt = 0.01 s (tolerance 1e-6): Jacobi-PCG needs O(sqrt(1 + 24 dt mu/(rho h^2)))
+// iterations, here ~ 10; the bound 60 catches a broken preconditioner.
+TEST(ViscositySolve, DeterministicAcrossThreadCounts) {
+  auto run = [](int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
+    SolidSet walls;
+    walls.walls = {true, Eigen::Vector3d(-1, -1, -0.31), Eigen::Vector3d(1, 1, 1)};
+    Grid g({-10, -10, -10}, {10, 10, 10}, 0.025,
+           [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0, 0, -0.1), 0.2); }, &walls);
+    std::mt19937 rng(9);
+    std::uniform_real_distribution<float> d(-1, 1);
+    for (auto& a : g.u)
+      for (float& x : a) x = d(rng);
+    ViscositySystem s;
+    const ViscosityResult r =
+        solve_viscosity(g.topo, {g.h, 0.01, 1000.0, 5.0, {}}, g.phi, g.fraction, g.u_solid, g.u, {}, s, threads > 1);
+    return std::make_pair(r, g.u);
+  };
+  const auto a = run(1), b = run(2);
+  std::printf("mu 5, h 0.025: %d iterations, %zu unknowns\n", a.first.iterations, a.first.unknowns);
+  EXPECT_EQ(a.first.iterations, b.first.iterations);
+  EXPECT_LE(a.first.iterations, 60);
+  EXPECT_LE(a.first.residual, 1e-6);
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(a.second[static_cast<std::size_t>(k)], b.second[static_cast<std::size_t>(k)]);
+}
+
+// Unconditional stability at the kernel level: mu = 50 Pa s, dt = 0.01 s, 20 repeated
+// solves of a random field with solids at rest: the kinetic energy never grows (tolerance
+// 1e-9 relative per step, the solve's residual bound 1e-10 times the condition margin).
+TEST(ViscositySolve, HighViscosityIsStable) {
+  SolidSet walls;
+  walls.walls = {true, Eigen::Vector3d(-1, -1, -0.2), Eigen::Vector3d(1, 1, 1)};
+  Grid g({-6, -6, -6}, {6, 6, 6}, 0.05, [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0, 0, -0.05), 0.2); },
+         &walls);
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> d(-1, 1);
+  for (auto& a : g.u)
+    for (float& x : a) x = d(rng);
+  ViscositySystem s;
+  ViscosityOptions o;
+  o.tolerance = 1e-10;
+  double last = -1;
+  for (int i = 0; i < 20; ++i) {
+    solve_viscosity(g.topo, {g.h, 0.01, 1000.0, 50.0, {}}, g.phi, g.fraction, g.u_solid, g.u, o, s);
+    double e = 0;
+    for (std::size_t r = 0; r < s.unknowns(); ++r) {
+      const double v = g.u[static_cast<std::size_t>(s.row_axis(r))][s.row_cell(r)];
+      e += s.mass()[r] * v * v;
+    }
+    if (last >= 0) {
+      EXPECT_LE(e, last * (1 + 1e-9)) << i;
+    }
+    last = e;
+  }
+}
