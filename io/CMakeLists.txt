@@ -3,6 +3,10 @@
 add_library(decant_io
   atomic_file.cpp
   trajectory_io.cpp
+  png.cpp            # outputs: images, plots, renders, VDB frames
+  plot.cpp
+  render.cpp
+  vdb_frames.cpp
   urdf_loader.cpp
 )
 target_include_directories(decant_io PUBLIC ${PROJECT_SOURCE_DIR})

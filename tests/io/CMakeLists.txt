@@ -2,6 +2,10 @@ decant_add_test_executable(decant_io_tests
   SOURCES
     atomic_file_test.cpp
     trajectory_io_test.cpp
+    png_test.cpp
+    plot_test.cpp
+    render_test.cpp
+    vdb_frames_test.cpp
     urdf_loader_test.cpp
   LIBS decant_io)
 target_link_libraries(decant_io_tests PRIVATE urdfdom::urdfdom_model)
