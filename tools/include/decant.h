@@ -7,9 +7,11 @@
  *  - Objects are opaque handles made by *_create / *_load and freed by *_destroy
  *    (destroy accepts NULL). Handles are not thread-safe: use one from one thread at a time.
  *    Different handles may be used from different threads.
- *  - Errors: every handle-taking call that fails stores a message in the handle's context,
- *    read with decant_last_error(ctx) (valid until the next call on that context). Calls
- *    that fail before a context exists (NULL context) return the status only.
+ *  - Errors: every call that fails stores a message in its context, read with
+ *    decant_last_error(ctx); a call that succeeds clears it. The string stays valid until
+ *    the next call on that context. A handle (scene, simulator, plan) belongs to the
+ *    context it was made with, which must outlive it. With a NULL context a call returns
+ *    DECANT_ERROR_NULL_ARGUMENT and nothing else.
  *  - No process-wide mutable state: logging goes to the context's callback (none: silent).
  *  - Pointer arguments: "non-null" ones return DECANT_ERROR_NULL_ARGUMENT if NULL;
  *    "nullable" ones are optional.
@@ -66,7 +68,7 @@ DECANT_API const char* decant_status_string(decant_status s); /* static, never N
 /* out: non-null. */
 DECANT_API decant_status decant_context_create(decant_context** out);
 DECANT_API void decant_context_destroy(decant_context* ctx);
-/* The message of the last failed call on ctx ("" if none). ctx: nullable (returns ""). */
+/* The message of the last call on ctx if it failed, else "". ctx: nullable (returns ""). */
 DECANT_API const char* decant_last_error(const decant_context* ctx);
 /* callback: nullable (NULL: no logging). Called from the thread that made the call. */
 typedef void (*decant_log_fn)(decant_log_level level, const char* message, void* user);

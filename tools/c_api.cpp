@@ -1,0 +1,297 @@
+// The C API (tools/include/decant.h) over the C++ layers. Every entry point is wrapped in
+// one catch (Embree's shape): nothing thrown crosses the boundary; the message goes to
+// the context's last error and its log callback.
+#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
+
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <memory>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "decant.h"
+#include "engine/fluid_model.h"
+#include "engine/fluid_state.h"
+#include "engine/simulator.h"
+#include "engine/version.h"
+#include "kernels/error.h"
+#include "kernels/level_set.h"
+#include "kernels/seed.h"
+#include "tools/c_api_internal.h"
+
+using namespace decant;
+
+// ---------------------------------------------------------------------------------------
+// helpers
+
+namespace decant::capi {
+
+void log(decant_context* ctx, decant_log_level level, const std::string& msg) {
+  if (ctx && ctx->log && level >= ctx->log_min) ctx->log(level, msg.c_str(), ctx->log_user);
+}
+
+decant_status fail(decant_context* ctx, decant_status s, const std::string& msg) {
+  if (ctx) {
+    ctx->last_error = msg;
+    log(ctx, DECANT_LOG_ERROR, msg);
+  }
+  return s;
+}
+
+}  // namespace decant::capi
+
+using capi::guarded;
+
+// ---------------------------------------------------------------------------------------
+// version and status
+
+extern "C" const char* decant_version(void) { return decant::version_string(); }
+extern "C" int decant_api_version(void) { return DECANT_API_VERSION; }
+
+extern "C" const char* decant_status_string(decant_status s) {
+  switch (s) {
+    case DECANT_OK: return "ok";
+    case DECANT_ERROR_NULL_ARGUMENT: return "null argument";
+    case DECANT_ERROR_INVALID_ARGUMENT: return "invalid argument";
+    case DECANT_ERROR_BUFFER_TOO_SMALL: return "buffer too small";
+    case DECANT_ERROR_INVALID_STATE: return "invalid state";
+    case DECANT_ERROR_INPUT: return "bad input";
+    case DECANT_ERROR_NUMERICAL: return "numerical failure";
+    case DECANT_ERROR_CANCELLED: return "cancelled";
+    case DECANT_ERROR_INFEASIBLE: return "infeasible";
+    case DECANT_ERROR_INTERNAL: return "internal error";
+  }
+  return "unknown status";
+}
+
+// ---------------------------------------------------------------------------------------
+// context
+
+extern "C" decant_status decant_context_create(decant_context** out) {
+  if (!out) return DECANT_ERROR_NULL_ARGUMENT;
+  *out = nullptr;
+  try {
+    *out = new decant_context();
+    return DECANT_OK;
+  } catch (...) {
+    return DECANT_ERROR_INTERNAL;
+  }
+}
+
+extern "C" void decant_context_destroy(decant_context* ctx) { delete ctx; }
+
+extern "C" const char* decant_last_error(const decant_context* ctx) {
+  return ctx ? ctx->last_error.c_str() : "";
+}
+
+extern "C" decant_status decant_context_set_log(decant_context* ctx, decant_log_fn callback,
+                                                decant_log_level min_level, void* user) {
+  return guarded(ctx, [&] {
+    if (min_level < DECANT_LOG_TRACE || min_level > DECANT_LOG_ERROR)
+      return capi::fail(ctx, DECANT_ERROR_INVALID_ARGUMENT, "decant_context_set_log: level " +
+                                                                std::to_string(min_level) + " is not a decant_log_level");
+    ctx->log = callback;
+    ctx->log_min = min_level;
+    ctx->log_user = user;
+    return DECANT_OK;
+  });
+}
+
+extern "C" decant_status decant_context_set_threads(decant_context* ctx, int threads) {
+  return guarded(ctx, [&] {
+    if (threads < 0 || threads > 4096)
+      return capi::fail(ctx, DECANT_ERROR_INVALID_ARGUMENT,
+                        "decant_context_set_threads: expected 0 (all cores) to 4096, got " + std::to_string(threads));
+    ctx->threads = threads;
+    ctx->arena.reset();
+    if (threads > 0) ctx->arena = std::make_unique<tbb::task_arena>(threads);
+    return DECANT_OK;
+  });
+}
+
+// ---------------------------------------------------------------------------------------
+// simulator
+
+struct decant_simulator {
+  decant_context* ctx = nullptr;
+  std::unique_ptr<engine::Simulator> sim;
+  bool stepped = false;
+};
+
+extern "C" decant_status decant_box_params_default(decant_box_params* p) {
+  if (!p) return DECANT_ERROR_NULL_ARGUMENT;
+  *p = decant_box_params{};
+  p->voxel_size = 0.04;
+  p->step_dt = 0.01;
+  p->viscosity = 0.001;
+  p->density = 1000.0;
+  p->flip_ratio = 0.97;
+  for (int a = 0; a < 3; ++a) {
+    p->domain_lo[a] = 0.0;
+    p->domain_hi[a] = 1.0;
+    p->liquid_lo[a] = 0.0;
+    p->liquid_hi[a] = a == 2 ? 0.3 : 0.5;
+  }
+  return DECANT_OK;
+}
+
+namespace {
+
+decant_status check_sim(decant_simulator* s) {
+  if (!s) return DECANT_ERROR_NULL_ARGUMENT;
+  if (!s->sim) return capi::fail(s->ctx, DECANT_ERROR_INVALID_STATE, "simulator was not created");
+  return DECANT_OK;
+}
+
+template <class T, class Get>
+decant_status copy_out(decant_simulator* s, T* out, std::size_t capacity, std::size_t per, const char* what, Get get) {
+  if (auto st = check_sim(s); st != DECANT_OK) return st;
+  return guarded(s->ctx, [&] {
+    if (!out) return capi::fail(s->ctx, DECANT_ERROR_NULL_ARGUMENT, std::string(what) + ": buffer is NULL");
+    const std::size_t n = s->sim->state().num_particles();
+    if (capacity < n * per)
+      return capi::fail(s->ctx, DECANT_ERROR_BUFFER_TOO_SMALL,
+                        std::string(what) + ": buffer holds " + std::to_string(capacity) + " values, " +
+                            std::to_string(n * per) + " needed (decant_simulator_particle_count)");
+    get(s->sim->state(), out);
+    return DECANT_OK;
+  });
+}
+
+}  // namespace
+
+extern "C" decant_status decant_simulator_create_box(decant_context* ctx, const decant_box_params* p,
+                                                     decant_simulator** out) {
+  if (!ctx) return DECANT_ERROR_NULL_ARGUMENT;
+  if (!out || !p) return capi::fail(ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_simulator_create_box: params and out must not be NULL");
+  *out = nullptr;
+  return guarded(ctx, [&] {
+    auto model = std::make_shared<engine::FluidModel>();
+    model->voxel_size = p->voxel_size;
+    model->step_dt = p->step_dt;
+    model->viscosity = p->viscosity;
+    model->density = p->density;
+    model->flip_ratio = p->flip_ratio;
+    const Eigen::Vector3d dlo(p->domain_lo[0], p->domain_lo[1], p->domain_lo[2]);
+    const Eigen::Vector3d dhi(p->domain_hi[0], p->domain_hi[1], p->domain_hi[2]);
+    const Eigen::Vector3d llo(p->liquid_lo[0], p->liquid_lo[1], p->liquid_lo[2]);
+    const Eigen::Vector3d lhi(p->liquid_hi[0], p->liquid_hi[1], p->liquid_hi[2]);
+    if (!dlo.allFinite() || !dhi.allFinite() || !llo.allFinite() || !lhi.allFinite() ||
+        (dhi - dlo).minCoeff() <= 0 || (lhi - llo).minCoeff() <= 0)
+      return capi::fail(ctx, DECANT_ERROR_INVALID_ARGUMENT,
+                        "decant_simulator_create_box: domain and liquid boxes must be finite with hi > lo");
+    model->domain = Eigen::AlignedBox3d(dlo, dhi);
+    model->validate();
+    const Eigen::AlignedBox3d liquid(llo.cwiseMax(dlo), lhi.cwiseMin(dhi));
+    auto pos = kernels::seed_particles(
+        [&](const Eigen::Vector3d& x) { return kernels::sdf::box(x, liquid.min(), liquid.max()); }, liquid,
+        model->voxel_size);
+    if (pos.empty())
+      return capi::fail(ctx, DECANT_ERROR_INVALID_ARGUMENT, "decant_simulator_create_box: the liquid box holds no particle");
+    auto s = std::make_unique<decant_simulator>();
+    s->ctx = ctx;
+    auto state = engine::make_state(*model, std::move(pos));
+    s->sim = std::make_unique<engine::Simulator>(model, std::move(state));
+    *out = s.release();
+    return DECANT_OK;
+  });
+}
+
+extern "C" void decant_simulator_destroy(decant_simulator* s) { delete s; }
+
+extern "C" decant_status decant_simulator_solid_count(decant_simulator* s, size_t* count) {
+  if (auto st = check_sim(s); st != DECANT_OK) return st;
+  if (!count) return capi::fail(s->ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_simulator_solid_count: count is NULL");
+  *count = s->sim->model().solids.size();
+  return DECANT_OK;
+}
+
+extern "C" decant_status decant_simulator_set_solid_pose(decant_simulator* s, size_t index, const double pose[16]) {
+  if (auto st = check_sim(s); st != DECANT_OK) return st;
+  return guarded(s->ctx, [&] {
+    if (!pose) return capi::fail(s->ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_simulator_set_solid_pose: pose is NULL");
+    if (index >= s->sim->model().solids.size())
+      return capi::fail(s->ctx, DECANT_ERROR_INVALID_ARGUMENT,
+                        "decant_simulator_set_solid_pose: solid " + std::to_string(index) + " of " +
+                            std::to_string(s->sim->model().solids.size()));
+    Eigen::Matrix4d m;
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) m(r, c) = pose[4 * r + c];
+    const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
+    if (!m.allFinite() || (R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
+        R.determinant() < 0 || m.row(3) != Eigen::RowVector4d(0, 0, 0, 1))
+      return capi::fail(s->ctx, DECANT_ERROR_INVALID_ARGUMENT,
+                        "decant_simulator_set_solid_pose: pose must be a finite rigid transform (rotation "
+                        "orthonormal to 1e-6, last row 0 0 0 1)");
+    kernels::Pose p;
+    p.rotation = Eigen::Quaterniond(R).normalized();
+    p.translation = m.topRightCorner<3, 1>();
+    s->sim->set_solid_pose(index, p);
+    return DECANT_OK;
+  });
+}
+
+extern "C" decant_status decant_simulator_step(decant_simulator* s, int steps) {
+  if (auto st = check_sim(s); st != DECANT_OK) return st;
+  return guarded(s->ctx, [&] {
+    if (steps < 0) return capi::fail(s->ctx, DECANT_ERROR_INVALID_ARGUMENT, "decant_simulator_step: steps < 0");
+    capi::in_arena(s->ctx, [&] {
+      for (int i = 0; i < steps; ++i) s->sim->step();
+    });
+    s->stepped = s->stepped || steps > 0;
+    return DECANT_OK;
+  });
+}
+
+extern "C" decant_status decant_simulator_particle_count(decant_simulator* s, size_t* count) {
+  if (auto st = check_sim(s); st != DECANT_OK) return st;
+  if (!count) return capi::fail(s->ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_simulator_particle_count: count is NULL");
+  *count = s->sim->state().num_particles();
+  return DECANT_OK;
+}
+
+extern "C" decant_status decant_simulator_positions(decant_simulator* s, float* xyz, size_t capacity) {
+  return copy_out(s, xyz, capacity, 3, "decant_simulator_positions", [](const engine::FluidState& st, float* o) {
+    for (std::size_t j = 0; j < st.position.size(); ++j) {
+      o[3 * j] = st.position[j].x;
+      o[3 * j + 1] = st.position[j].y;
+      o[3 * j + 2] = st.position[j].z;
+    }
+  });
+}
+
+extern "C" decant_status decant_simulator_velocities(decant_simulator* s, float* xyz, size_t capacity) {
+  return copy_out(s, xyz, capacity, 3, "decant_simulator_velocities", [](const engine::FluidState& st, float* o) {
+    for (std::size_t j = 0; j < st.velocity.size(); ++j) {
+      o[3 * j] = st.velocity[j].x;
+      o[3 * j + 1] = st.velocity[j].y;
+      o[3 * j + 2] = st.velocity[j].z;
+    }
+  });
+}
+
+extern "C" decant_status decant_simulator_ids(decant_simulator* s, uint32_t* ids, size_t capacity) {
+  return copy_out(s, ids, capacity, 1, "decant_simulator_ids", [](const engine::FluidState& st, uint32_t* o) {
+    std::memcpy(o, st.id.data(), st.id.size() * sizeof(uint32_t));
+  });
+}
+
+extern "C" decant_status decant_simulator_stats(decant_simulator* s, decant_step_stats* out) {
+  if (auto st = check_sim(s); st != DECANT_OK) return st;
+  if (!out) return capi::fail(s->ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_simulator_stats: out is NULL");
+  if (!s->stepped) return capi::fail(s->ctx, DECANT_ERROR_INVALID_STATE, "decant_simulator_stats: no step has run yet");
+  const engine::FluidState& st = s->sim->state();
+  *out = decant_step_stats{};
+  out->step = st.step;
+  out->time = st.time;
+  out->substeps = st.stats.substeps;
+  out->active_voxels = st.stats.active_voxels;
+  out->pressure_iterations = st.stats.pressure_iterations;
+  out->pressure_residual = st.stats.pressure_residual;
+  out->max_speed = st.stats.max_speed;
+  out->seconds = st.stats.seconds;
+  return DECANT_OK;
+}
