@@ -13,3 +13,5 @@ target_include_directories(decant_io PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_io
   PUBLIC decant_planner nlohmann_json::nlohmann_json
   PRIVATE decant_warnings urdfdom::urdfdom_model spdlog::spdlog)
+# Trajectory optimization records as JSON (issue 6).
+target_sources(decant_io PRIVATE solve_record_io.cpp)

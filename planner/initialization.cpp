@@ -62,7 +62,10 @@ InitializationResult initialize(const PouringProblem& problem) {
     os << "infeasible: target out of reach: after pass 1 (w = " << problem.hint_weight_pass1
        << ") the source opening centre is " << res.pass1_end.opening_distance
        << " m from the target opening centre at step P = " << p << " (t = " << p * problem.dt
-       << " s); required <= " << problem.reach_tolerance << " m. The limits and clearances hold.";
+       << " s); required <= " << problem.reach_tolerance
+       << " m while the limits and clearances hold (NLopt ended with '" << res.pass1.status
+       << "' after " << res.pass1.evaluations
+       << " evaluations; after an evaluation or time limit a larger budget may still reach it)";
     res.infeasible = os.str();
     return done();
   }

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <exception>
 #include <memory>
+#include <new>
+#include <stdexcept>
 
 #include "kernels/error.h"
 
@@ -236,10 +238,19 @@ NlpResult solve_auglag(const NlpProblem& problem, std::vector<double> x0,
     if (ctx.error) std::rethrow_exception(ctx.error);
     result.code = NLOPT_ROUNDOFF_LIMITED;
     result.status = "roundoff_limited";
-  } catch (const std::exception& e) {
+  } catch (const std::invalid_argument& e) {
     if (ctx.error) std::rethrow_exception(ctx.error);
-    fail("optimizer: NLopt AUGLAG/LD_LBFGS failed after ", ctx.evaluations, " evaluations: ",
-         e.what());
+    fail("optimizer: NLopt rejected the problem (", e.what(), ") after ", ctx.evaluations,
+         " evaluations");
+  } catch (const std::bad_alloc&) {
+    throw;
+  } catch (const std::runtime_error&) {
+    if (ctx.error) std::rethrow_exception(ctx.error);
+    // NLOPT_FAILURE: in practice L-BFGS's line search found no decrease (at the optimum
+    // to round-off, or at a kink). AUGLAG has kept its best point in x0: a status, and
+    // the caller judges the point by its record.
+    result.code = NLOPT_FAILURE;
+    result.status = "failure";
   }
   if (ctx.error) std::rethrow_exception(ctx.error);
   result.x = std::move(x0);

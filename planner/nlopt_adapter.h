@@ -79,7 +79,9 @@ struct NlpResult {
   std::vector<double> x;         // NLopt's answer (AUGLAG's best point)
   double objective = 0.0;
   int code = 0;                  // nlopt_result
-  std::string status;            // e.g. "ftol_reached", "max_outer_iterations"
+  std::string status;            // e.g. "ftol_reached", "max_outer_iterations", "failure"
+                                 // (L-BFGS's line search made no progress: x is still
+                                 // AUGLAG's best point; judge it by its constraints)
   int evaluations = 0;           // objective calls
   int gradient_evaluations = 0;  // of which with gradient
   double seconds = 0.0;

@@ -88,20 +88,21 @@ double TrajectoryOptimizer::evaluate(const Eigen::MatrixXd& q, Eigen::MatrixXd* 
   return total;
 }
 
-std::vector<FamilyReport> TrajectoryOptimizer::check(const Eigen::MatrixXd& q) {
+std::vector<FamilyReport> TrajectoryOptimizer::check(const Eigen::MatrixXd& q, int first,
+                                                     int last) {
   kin_.compute(q);
   const bool vb = velocity_is_bound();
   std::vector<FamilyReport> out;
   out.push_back({velocity_.name(), velocity_.unit(), vb ? "bounds" : "constraint",
-                 velocity_.worst(kin_)});
+                 velocity_.worst(kin_, first, last)});
   out.push_back({position_.name(), position_.unit(), vb ? "constraint" : "bounds",
-                 position_.worst(kin_)});
+                 position_.worst(kin_, first, last)});
   if (problem_.field)
     out.push_back({clearance_static_.name(), clearance_static_.unit(), "constraint",
-                   clearance_static_.worst(kin_)});
+                   clearance_static_.worst(kin_, first, last)});
   if (!problem_.spheres.self_pairs.empty())
     out.push_back({clearance_self_.name(), clearance_self_.unit(), "constraint",
-                   clearance_self_.worst(kin_)});
+                   clearance_self_.worst(kin_, first, last)});
   return out;
 }
 
@@ -182,6 +183,23 @@ SolveOutcome TrajectoryOptimizer::solve(const Trajectory& start, const std::stri
   rec.pass = pass;
   rec.parameterization = vb ? "increments" : "positions";
   rec.variables = nv;
+
+  // q_1 is fixed: if it violates anything, no trajectory can be feasible.
+  for (const FamilyReport& f : check(start.q, 0, 0))
+    if (f.worst.amount > kFeasibilitySlack) {
+      rec.infeasible += rec.infeasible.empty() ? "infeasible: the start configuration q_1 "
+                                                 "(step 0, fixed) violates a requirement: "
+                                               : "; ";
+      rec.infeasible += describe(f, problem_.dt);
+    }
+  if (!rec.infeasible.empty()) {
+    rec.status = "start_infeasible";
+    rec.feasible = false;
+    out.trajectory = start;
+    rec.objective = evaluate(start.q, nullptr, &rec.terms);
+    rec.families = check(start.q);
+    return out;
+  }
   Eigen::MatrixXd qobs(n, d);
   NlpObserver observer = [&](const NlpOuterIteration& it, const double* x) {
     IterationRecord r;

@@ -105,11 +105,12 @@ class TrajectoryOptimizer {
   // Σ energies at q (N x D); per-term values into `terms` and ∂/∂Q into grad if given.
   double evaluate(const Eigen::MatrixXd& q, Eigen::MatrixXd* grad = nullptr,
                   std::vector<TermValue>* terms = nullptr);
-  // The worst individual constraint of every family (rows 0..N-1) at q.
-  std::vector<FamilyReport> check(const Eigen::MatrixXd& q);
+  // The worst individual constraint of every family on rows first..last (last < 0: N-1).
+  std::vector<FamilyReport> check(const Eigen::MatrixXd& q, int first = 0, int last = -1);
 
   // Minimizes from `start` (N x D, row 0 must equal problem.q1). Throws decant::Error only
   // for bad input or a failing callback; an infeasible result is reported in the record.
+  // If q_1 itself violates a limit or clearance nothing is solved: status "start_infeasible".
   SolveOutcome solve(const Trajectory& start, const std::string& pass);
 
   const PouringProblem& problem() const { return problem_; }

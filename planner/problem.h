@@ -38,17 +38,20 @@ enum class Parameterization {
   Increments,
 };
 
+// Defaults measured on the iiwa14 bottle/glass problem (N = 1501, D = 7, README
+// "Performance"): looser inner tolerances cost reach/tilt accuracy far below the
+// issue's 1 cm / 5°, tighter ones only polish c_smooth in its 4th digit.
 struct SolverOptions {
   Parameterization parameterization = Parameterization::Increments;
   int max_evaluations = 3000;      // per solve, all outer iterations together
   double max_seconds = 120.0;      // per solve (wall clock)
   int max_outer_iterations = 12;   // AUGLAG outer iterations (observed, see nlopt_adapter.h)
-  double ftol_rel = 1e-5;          // AUGLAG: relative change of f between outer iterations
-  double xtol_rel = 1e-5;          // AUGLAG: relative change of x between outer iterations
-  double inner_ftol_rel = 1e-8;    // L-BFGS sub-problem
-  int inner_max_evaluations = 400; // per sub-problem
-  int lbfgs_memory = 10;           // L-BFGS vector storage
-  int constraint_blocks = 8;       // NLopt sees each constraint family as this many
+  double ftol_rel = 1e-4;          // AUGLAG: relative change of f between outer iterations
+  double xtol_rel = 1e-4;          // AUGLAG: relative change of x between outer iterations
+  double inner_ftol_rel = 1e-6;    // L-BFGS sub-problem
+  int inner_max_evaluations = 100; // per sub-problem
+  int lbfgs_memory = 20;           // L-BFGS vector storage
+  int constraint_blocks = 4;       // NLopt sees each constraint family as this many
                                    // aggregated constraints over consecutive row blocks
 };
 

@@ -89,8 +89,8 @@ void ConstraintFamily::aggregate(const TrajectoryKinematics& kin, int blocks, do
   (*grad)[0].row(0) += prev_.col(1).transpose();
 }
 
-Violation ConstraintFamily::worst(const TrajectoryKinematics& kin, int first) const {
-  const int n = kin.steps();
+Violation ConstraintFamily::worst(const TrajectoryKinematics& kin, int first, int last) const {
+  const int n = last < 0 ? kin.steps() : std::min(kin.steps(), last + 1);
   const int m = count(kin);
   std::vector<double> best(n, kNone);
   std::vector<int> which(n, -1);
@@ -162,14 +162,13 @@ int ObstacleClearance::count(const TrajectoryKinematics& kin) const {
 }
 double ObstacleClearance::value(const TrajectoryKinematics& kin, int i, int j) const {
   const PouringProblem& pb = kin.problem();
-  return pb.safety_margin + pb.spheres.spheres[j].radius - pb.field->distance(kin.centre(i, j));
+  return pb.safety_margin + pb.spheres.spheres[j].radius - kin.distance(i, j);
 }
 void ObstacleClearance::gradient(const TrajectoryKinematics& kin, int i, int j, double* own,
                                  double*) const {
   Eigen::Vector3d g;
   kin.problem().field->distance(kin.centre(i, j), &g);
-  const auto J = kin.sphere_jacobian(i, j);
-  for (int k = 0; k < kin.dofs(); ++k) own[k] -= g.dot(J.col(k));
+  kin.add_sphere_jacobian_t(i, j, -g, own);
 }
 std::string ObstacleClearance::describe(const TrajectoryKinematics& kin, int j) const {
   const PouringProblem& pb = kin.problem();
@@ -196,9 +195,8 @@ void SelfClearance::gradient(const TrajectoryKinematics& kin, int i, int j, doub
   const double dist = diff.norm();
   if (!(dist > 0)) return;
   const Eigen::Vector3d u = diff / dist;
-  const auto Ja = kin.sphere_jacobian(i, a);
-  const auto Jb = kin.sphere_jacobian(i, b);
-  for (int k = 0; k < kin.dofs(); ++k) own[k] -= u.dot(Ja.col(k) - Jb.col(k));
+  kin.add_sphere_jacobian_t(i, a, -u, own);
+  kin.add_sphere_jacobian_t(i, b, u, own);
 }
 std::string SelfClearance::describe(const TrajectoryKinematics& kin, int j) const {
   const PouringProblem& pb = kin.problem();

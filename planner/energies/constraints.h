@@ -51,8 +51,9 @@ class ConstraintFamily {
   // matrices N × D, overwritten with ∂c_b/∂Q. Parallel over rows, deterministic.
   void aggregate(const TrajectoryKinematics& kin, int blocks, double* c,
                  std::vector<Eigen::MatrixXd>* grad) const;
-  // The worst individual constraint on rows first..N-1, true (not tightened) limits.
-  Violation worst(const TrajectoryKinematics& kin, int first = 0) const;
+  // The worst individual constraint on rows first..last (last < 0: N-1), true (not
+  // tightened) limits.
+  Violation worst(const TrajectoryKinematics& kin, int first = 0, int last = -1) const;
 
   // Block of row i (1 ≤ i ≤ N-1) when rows 1..N-1 are split into `blocks` blocks.
   static int block_of(int i, int n, int blocks) {

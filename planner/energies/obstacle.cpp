@@ -3,9 +3,16 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <array>
 #include <cmath>
 
+#include "kernels/error.h"
+
 namespace decant::planner {
+
+namespace {
+constexpr int kMaxDofs = 32;  // stack scratch for one row's gradient
+}
 
 ObstacleEnergy::ObstacleEnergy(Part part, double weight)
     : Energy(part == Part::Static ? "obs_static" : "obs_self"), part_(part), weight_(weight) {}
@@ -19,6 +26,8 @@ double ObstacleEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd
   const DistanceField* field = pb.field.get();
   if (part_ == Part::Static && !field) return 0.0;
   if (part_ == Part::Self && pairs.empty()) return 0.0;
+  DECANT_CHECK(kin.dofs() <= kMaxDofs, "obstacle energy supports up to ", kMaxDofs,
+               " joints, got ", kin.dofs());
   const std::size_t cells = static_cast<std::size_t>(n) * ns;
   if (partial_.size() != static_cast<std::size_t>(n)) partial_.assign(n, 0.0);
   if (own_.size() != cells) {
@@ -51,10 +60,11 @@ double ObstacleEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd
       double e = 0.0;
       if (part_ == Part::Static) {
         for (int k = 0; k < ns; ++k) {
-          Eigen::Vector3d g;
-          const double d = field->distance(kin.centre(i, k), want_grad ? &g : nullptr);
+          const double d = kin.distance(i, k);
           const double h = eps + spheres[k].radius - d;
           if (!(h > 0)) continue;
+          Eigen::Vector3d g = Eigen::Vector3d::Zero();  // only where the term is active
+          if (want_grad) field->distance(kin.centre(i, k), &g);
           Eigen::Vector3d v;
           const double s = speed(k, v);
           e += h * s;
@@ -94,15 +104,18 @@ double ObstacleEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd
   if (want_grad) {
     Eigen::MatrixXd& G = *grad;
     tbb::parallel_for(tbb::blocked_range<int>(1, n, 32), [&](const tbb::blocked_range<int>& r) {
+      std::array<double, kMaxDofs> acc;
       for (int j = r.begin(); j < r.end(); ++j) {
         const bool next = j + 1 < n && active_[j + 1];
         if (!active_[j] && !next) continue;
+        acc.fill(0.0);
         for (int k = 0; k < ns; ++k) {
           Eigen::Vector3d f = own_[static_cast<std::size_t>(j) * ns + k];
           if (next) f += prev_[static_cast<std::size_t>(j + 1) * ns + k];
           if (f.isZero(0.0)) continue;
-          G.row(j).noalias() += f.transpose() * kin.sphere_jacobian(j, k);
+          kin.add_sphere_jacobian_t(j, k, f, acc.data());
         }
+        for (int d = 0; d < kin.dofs(); ++d) G(j, d) += acc[d];
       }
     });
   }

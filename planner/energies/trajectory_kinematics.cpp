@@ -4,6 +4,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <limits>
 
 #include "kernels/error.h"
 
@@ -20,7 +21,21 @@ TrajectoryKinematics::TrajectoryKinematics(const PouringProblem& problem)
       s_(static_cast<int>(problem.spheres.spheres.size())) {
   q_.setZero(n_, d_);
   centre_.assign(static_cast<std::size_t>(n_) * s_, Eigen::Vector3d::Zero());
-  sphere_jac_.assign(static_cast<std::size_t>(n_) * s_ * 3 * d_, 0.0);
+  distance_.assign(static_cast<std::size_t>(n_) * s_, std::numeric_limits<double>::infinity());
+  joint_axis_.assign(static_cast<std::size_t>(n_) * d_, Eigen::Vector3d::Zero());
+  joint_origin_.assign(static_cast<std::size_t>(n_) * d_, Eigen::Vector3d::Zero());
+  const RobotModel& robot = problem.robot;
+  for (int d = 0; d < d_; ++d)
+    prismatic_.push_back(robot.joints[robot.chain_joints[d]].type == JointType::Prismatic);
+  for (const CollisionSphere& sp : problem.spheres.spheres) {
+    std::vector<int> dofs;
+    for (int l = sp.link; l >= 0 && robot.links[l].parent_joint >= 0;) {
+      const Joint& j = robot.joints[robot.links[l].parent_joint];
+      if (j.dof >= 0) dofs.push_back(j.dof);
+      l = j.parent_link;
+    }
+    sphere_dofs_.push_back(std::move(dofs));
+  }
   opening_.assign(n_, Eigen::Vector3d::Zero());
   opening_jac_.assign(static_cast<std::size_t>(n_) * 3 * d_, 0.0);
   axis_.assign(n_, Eigen::Vector3d::Zero());
@@ -59,12 +74,17 @@ void TrajectoryKinematics::compute_row(int i, int block) {
   Eigen::VectorXd& qi = qrow_[block];
   qi = q_.row(i).transpose();
   forward_kinematics(robot, data, qi);
+  const DistanceField* field = problem_.field.get();
   for (int k = 0; k < s_; ++k) {
     const CollisionSphere& s = problem_.spheres.spheres[k];
     const Eigen::Vector3d x = data.link_pose[s.link] * s.centre;
     centre_[idx(i, k)] = x;
-    Eigen::Map<Eigen::Matrix3Xd> J(sphere_jac_.data() + 3 * d_ * idx(i, k), 3, d_);
-    point_jacobian(robot, data, s.link, x, J);
+    if (field) distance_[idx(i, k)] = field->distance(x);
+  }
+  for (int d = 0; d < d_; ++d) {
+    const int j = robot.chain_joints[d];
+    joint_axis_[static_cast<std::size_t>(i) * d_ + d] = data.joint_axis[j];
+    joint_origin_[static_cast<std::size_t>(i) * d_ + d] = data.joint_origin[j];
   }
   const int tip = robot.tip_link;
   const Eigen::Isometry3d world_T_container = data.link_pose[tip] * problem_.tip_T_container;
@@ -78,6 +98,26 @@ void TrajectoryKinematics::compute_row(int i, int block) {
   angular_jacobian(robot, data, tip, W);
   Eigen::Map<Eigen::Matrix3Xd> Ja(axis_jac_.data() + 3 * d_ * i, 3, d_);
   for (int d = 0; d < d_; ++d) Ja.col(d) = W.col(d).cross(a);
+}
+
+void TrajectoryKinematics::add_sphere_jacobian_t(int i, int k, const Eigen::Vector3d& f,
+                                                 double* out) const {
+  const Eigen::Vector3d& x = centre_[idx(i, k)];
+  const std::size_t row = static_cast<std::size_t>(i) * d_;
+  for (int d : sphere_dofs_[k]) {
+    const Eigen::Vector3d& a = joint_axis_[row + d];
+    out[d] += prismatic_[d] ? f.dot(a) : f.dot(a.cross(x - joint_origin_[row + d]));
+  }
+}
+
+Eigen::Matrix3Xd TrajectoryKinematics::sphere_jacobian(int i, int k) const {
+  Eigen::Matrix3Xd J = Eigen::Matrix3Xd::Zero(3, d_);
+  for (int c = 0; c < 3; ++c) {
+    Eigen::VectorXd row = Eigen::VectorXd::Zero(d_);
+    add_sphere_jacobian_t(i, k, Eigen::Vector3d::Unit(c), row.data());
+    J.row(c) = row.transpose();
+  }
+  return J;
 }
 
 }  // namespace decant::planner

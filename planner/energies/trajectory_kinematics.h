@@ -1,13 +1,16 @@
 // @file trajectory_kinematics.h
 // @brief Forward kinematics of every row of a trajectory, shared by all energies.
 //
-// One evaluation of the objective needs, at every row i: the world centre of every
-// collision sphere and its 3×D point Jacobian, the source opening centre c(q_i) =
-// T_Od(q_i)·c_Od with its Jacobian, and the container axis a(q_i) = R_Od(q_i)·z with
-// da/dq (column d = ω_d × a, ω_d the d-th column of the tip's angular Jacobian).
-// compute() fills them in parallel over rows (oneTBB), each row independently, so the
-// result does not depend on the thread count. Storage is sized once by the constructor;
-// compute() allocates nothing.
+// One evaluation of the objective needs, at every row i: the world centre x_ik of every
+// collision sphere and, if the problem has a field, its distance d(x_ik); the source
+// opening centre c(q_i) = T_Od(q_i)·c_Od with its Jacobian; the container axis
+// a(q_i) = R_Od(q_i)·z with da/dq (column d = ω_d × a, ω_d the d-th column of the tip's
+// angular Jacobian). Sphere Jacobians are not stored: only the few spheres near an
+// obstacle need one, and J_ik column d is axis_d × (x_ik − origin_d) from the chain
+// joints' world axes and origins, which are stored per row (add_sphere_jacobian_t).
+// compute() fills everything in parallel over rows (oneTBB), each row independently, so
+// the result does not depend on the thread count. Storage is sized once by the
+// constructor; compute() allocates nothing.
 #pragma once
 
 #include <Eigen/Core>
@@ -34,9 +37,13 @@ class TrajectoryKinematics {
   int spheres() const { return s_; }
 
   const Eigen::Vector3d& centre(int i, int k) const { return centre_[idx(i, k)]; }
-  Eigen::Map<const Eigen::Matrix3Xd> sphere_jacobian(int i, int k) const {
-    return {sphere_jac_.data() + 3 * d_ * idx(i, k), 3, d_};
-  }
+  // d(x_ik) of problem().field (+inf without a field), without its gradient.
+  double distance(int i, int k) const { return distance_[idx(i, k)]; }
+  // out[d] += f · J_ik.col(d) for every dof d (J_ik = ∂x_ik/∂q_i, 3 × D): the gradient
+  // contribution of a force f = ∂E/∂x_ik. `out` has D entries.
+  void add_sphere_jacobian_t(int i, int k, const Eigen::Vector3d& f, double* out) const;
+  // J_ik itself (allocates; for tests).
+  Eigen::Matrix3Xd sphere_jacobian(int i, int k) const;
   const Eigen::Vector3d& opening(int i) const { return opening_[i]; }
   Eigen::Map<const Eigen::Matrix3Xd> opening_jacobian(int i) const {
     return {opening_jac_.data() + 3 * d_ * i, 3, d_};
@@ -52,10 +59,13 @@ class TrajectoryKinematics {
 
   const PouringProblem& problem_;
   int n_, d_, s_;
+  std::vector<std::vector<int>> sphere_dofs_;  // per sphere: chain dofs above its link
   bool valid_ = false;
   Eigen::MatrixXd q_;
   std::vector<Eigen::Vector3d> centre_;
-  std::vector<double> sphere_jac_;
+  std::vector<double> distance_;
+  std::vector<Eigen::Vector3d> joint_axis_, joint_origin_;  // per (row, dof), world
+  std::vector<char> prismatic_;                              // per dof
   std::vector<Eigen::Vector3d> opening_;
   std::vector<double> opening_jac_;
   std::vector<Eigen::Vector3d> axis_;

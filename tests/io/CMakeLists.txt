@@ -9,3 +9,5 @@ decant_add_test_executable(decant_io_tests
     urdf_loader_test.cpp
   LIBS decant_io)
 target_link_libraries(decant_io_tests PRIVATE urdfdom::urdfdom_model)
+# Trajectory optimization (issue 6): scene tests of the two-pass initialization.
+target_sources(decant_io_tests PRIVATE scene_to_problem_test.cpp)

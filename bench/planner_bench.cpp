@@ -1,0 +1,117 @@
+// Planner benchmarks (issue 6): per-row kinematics, every energy and constraint family
+// with its gradient, and the two-pass initialization Q_C1 + Q_C2 for N = 1501, D = 7
+// (iiwa14, tests/io/iiwa_problem.h). Run from a Release build:
+//   build/bench/decant_planner_bench --benchmark_filter=Initialization
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <random>
+
+#include "planner/energies/constraints.h"
+#include "planner/energies/obstacle.h"
+#include "planner/energies/pouring.h"
+#include "planner/energies/smooth.h"
+#include "planner/initialization.h"
+#include "tests/io/iiwa_problem.h"
+
+namespace {
+
+using namespace decant;
+
+const planner::PouringProblem& problem() {
+  static const planner::PouringProblem p = testing::iiwa_bottle_glass_problem();
+  return p;
+}
+
+Eigen::MatrixXd sample_trajectory(const planner::PouringProblem& p) {
+  std::mt19937 rng(1);
+  std::normal_distribution<double> n(0.0, 0.002);
+  Eigen::MatrixXd q = p.q1.transpose().replicate(p.steps(), 1);
+  for (int i = 1; i < q.rows(); ++i)
+    for (int j = 0; j < q.cols(); ++j) q(i, j) = q(i - 1, j) + n(rng);
+  return q;
+}
+
+void BM_Kinematics(benchmark::State& state) {
+  const auto& p = problem();
+  planner::TrajectoryKinematics kin(p);
+  Eigen::MatrixXd q = sample_trajectory(p);
+  for (auto _ : state) {
+    q(1, 0) += 1e-12;  // defeat the unchanged-trajectory shortcut
+    kin.compute(q);
+    benchmark::ClobberMemory();
+  }
+  state.counters["rows"] = p.steps();
+  state.counters["spheres"] = kin.spheres();
+}
+BENCHMARK(BM_Kinematics)->Unit(benchmark::kMillisecond);
+
+template <class MakeEnergy>
+void energy_bench(benchmark::State& state, MakeEnergy make) {
+  const auto& p = problem();
+  planner::TrajectoryKinematics kin(p);
+  kin.compute(sample_trajectory(p));
+  std::unique_ptr<planner::Energy> e = make();
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(p.steps(), p.dofs());
+  for (auto _ : state) {
+    g.setZero();
+    benchmark::DoNotOptimize(e->evaluate(kin, &g));
+  }
+}
+void BM_EnergyObstacleStatic(benchmark::State& s) {
+  energy_bench(s, [] { return std::make_unique<planner::ObstacleEnergy>(planner::ObstacleEnergy::Part::Static); });
+}
+void BM_EnergyObstacleSelf(benchmark::State& s) {
+  energy_bench(s, [] { return std::make_unique<planner::ObstacleEnergy>(planner::ObstacleEnergy::Part::Self); });
+}
+void BM_EnergySmooth(benchmark::State& s) {
+  energy_bench(s, [] { return std::make_unique<planner::SmoothEnergy>(); });
+}
+void BM_EnergyDir(benchmark::State& s) {
+  energy_bench(s, [] { return std::make_unique<planner::DirectionEnergy>(); });
+}
+BENCHMARK(BM_EnergyObstacleStatic)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_EnergyObstacleSelf)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_EnergySmooth)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_EnergyDir)->Unit(benchmark::kMicrosecond);
+
+template <class Family>
+void BM_Constraint(benchmark::State& state) {
+  const auto& p = problem();
+  planner::TrajectoryKinematics kin(p);
+  kin.compute(sample_trajectory(p));
+  Family fam;
+  const int blocks = p.solver.constraint_blocks;
+  std::vector<double> c(blocks);
+  std::vector<Eigen::MatrixXd> g(blocks, Eigen::MatrixXd::Zero(p.steps(), p.dofs()));
+  for (auto _ : state) {
+    fam.aggregate(kin, blocks, c.data(), &g);
+    benchmark::DoNotOptimize(c.data());
+  }
+}
+BENCHMARK(BM_Constraint<planner::PositionLimits>)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Constraint<planner::ObstacleClearance>)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Constraint<planner::SelfClearance>)->Unit(benchmark::kMicrosecond);
+
+// Q_C1 + Q_C2 (Algorithm 1, lines 1–2): the issue's target is ≤ 2 s on 2 cores.
+void BM_Initialization(benchmark::State& state) {
+  planner::PouringProblem p = problem();
+  p.solver.parameterization =
+      state.range(0) == 0 ? planner::Parameterization::Increments : planner::Parameterization::Positions;
+  for (auto _ : state) {
+    const planner::InitializationResult r = planner::initialize(p);
+    const int evals = r.pass1.evaluations + r.pass2.evaluations;
+    state.counters["feasible"] = r.feasible;
+    state.counters["evaluations"] = evals;
+    state.counters["pass1_s"] = r.pass1.seconds;
+    state.counters["pass2_s"] = r.pass2.seconds;
+    state.counters["ms_per_evaluation"] = 1e3 * (r.pass1.seconds + r.pass2.seconds) / evals;
+    state.counters["reach_mm"] = 1e3 * r.pass1_end.opening_distance;
+    state.counters["tilt_deg"] = r.pass2_end.axis_tilt_deg;
+  }
+}
+BENCHMARK(BM_Initialization)->Arg(0)->Arg(1)->Unit(benchmark::kSecond)->Iterations(1);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,115 @@
+// Scene tests of issue 6 on the real iiwa14: the two-pass initialization Q_C1, Q_C2.
+// (Hand-built problem in tests/io/iiwa_problem.h until the bundled scene is wired.)
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <iostream>
+#include <optional>
+
+#include "planner/initialization.h"
+#include "tests/io/iiwa_problem.h"
+
+namespace decant {
+namespace {
+
+using planner::InitializationResult;
+using planner::PouringProblem;
+
+// Checks a trajectory against the issue's requirements with FK of its own (not the
+// optimizer's constraint code); returns the minimum clearance (m) beyond ε found.
+double expect_feasible(const PouringProblem& p, const planner::Trajectory& t) {
+  EXPECT_EQ(t.steps(), p.steps());
+  EXPECT_EQ(t.q.row(0), p.q1.transpose()) << "must start at q_1";
+  planner::RobotData data(p.robot);
+  double min_slack = 1e9;
+  int bad = 0;
+  for (int i = 0; i < t.steps(); ++i) {
+    for (int j = 0; j < t.dofs(); ++j) {
+      bad += t.q(i, j) < p.lower[j] || t.q(i, j) > p.upper[j];
+      if (i > 0) bad += std::abs(t.q(i, j) - t.q(i - 1, j)) / p.dt > p.velocity[j] * (1 + 1e-9);
+    }
+    planner::forward_kinematics(p.robot, data, t.q.row(i).transpose());
+    std::vector<Eigen::Vector3d> x;
+    for (const auto& s : p.spheres.spheres) x.push_back(data.link_pose[s.link] * s.centre);
+    for (std::size_t k = 0; k < x.size(); ++k) {
+      const double slack = p.field->distance(x[k]) - p.spheres.spheres[k].radius - p.safety_margin;
+      min_slack = std::min(min_slack, slack);
+      bad += slack < 0;
+    }
+    for (const auto& [a, b] : p.spheres.self_pairs) {
+      const double slack = (x[a] - x[b]).norm() - p.spheres.spheres[a].radius -
+                           p.spheres.spheres[b].radius - p.safety_margin;
+      min_slack = std::min(min_slack, slack);
+      bad += slack < 0;
+    }
+  }
+  EXPECT_EQ(bad, 0) << "limit or clearance violations";
+  return min_slack;
+}
+
+class IiwaBottleGlassScene : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    problem_ = std::make_unique<PouringProblem>(testing::iiwa_bottle_glass_problem());
+    result_ = std::make_unique<InitializationResult>(planner::initialize(*problem_));
+  }
+  static void TearDownTestSuite() {
+    result_.reset();
+    problem_.reset();
+  }
+  static std::unique_ptr<PouringProblem> problem_;
+  static std::unique_ptr<InitializationResult> result_;
+};
+std::unique_ptr<PouringProblem> IiwaBottleGlassScene::problem_;
+std::unique_ptr<InitializationResult> IiwaBottleGlassScene::result_;
+
+TEST_F(IiwaBottleGlassScene, ProblemIsTheIssuesSize) {
+  EXPECT_EQ(problem_->steps(), 1501);
+  EXPECT_EQ(problem_->dofs(), 7);
+  EXPECT_EQ(problem_->phase_steps(), 600);
+}
+
+TEST_F(IiwaBottleGlassScene, InitializationIsFeasible) {
+  const InitializationResult& r = *result_;
+  EXPECT_TRUE(r.feasible) << r.infeasible;
+  std::cout << "pass1: " << r.pass1.evaluations << " evaluations, " << r.pass1.seconds
+            << " s, status " << r.pass1.status << "; pass2: " << r.pass2.evaluations
+            << " evaluations, " << r.pass2.seconds << " s, status " << r.pass2.status
+            << "; total " << r.seconds << " s\n";
+}
+
+TEST_F(IiwaBottleGlassScene, Pass1BringsTheOpeningToTheTarget) {
+  EXPECT_LT(result_->pass1_end.opening_distance, 0.01);
+  std::cout << "pass 1: opening centre " << result_->pass1_end.opening_distance * 1000
+            << " mm from the target at P\n";
+}
+
+TEST_F(IiwaBottleGlassScene, Pass2AxisIsHorizontalAtP) {
+  ASSERT_TRUE(result_->pass2_run) << result_->infeasible;
+  EXPECT_LT(result_->pass2_end.axis_tilt_deg, 5.0);
+  std::cout << "pass 2: container axis " << result_->pass2_end.axis_tilt_deg
+            << " deg from horizontal at P, opening " << result_->pass2_end.opening_distance * 1000
+            << " mm from the target\n";
+}
+
+TEST_F(IiwaBottleGlassScene, QC2StartsAtQ1WithinLimitsAndClear) {
+  ASSERT_TRUE(result_->pass2_run) << result_->infeasible;
+  const double slack1 = expect_feasible(*problem_, result_->q_c1);
+  const double slack2 = expect_feasible(*problem_, result_->q_c2);
+  std::cout << "min clearance beyond eps: Q_C1 " << slack1 * 1000 << " mm, Q_C2 "
+            << slack2 * 1000 << " mm\n";
+}
+
+TEST(IiwaBottleGlassSceneReport, OutOfReachTargetIsInfeasible) {
+  PouringProblem p = testing::iiwa_bottle_glass_problem();
+  p.target_opening = Eigen::Vector3d(2.0, -0.3, 0.5);  // the iiwa14 reaches ~0.82 m
+  p.solver.max_outer_iterations = 4;
+  const InitializationResult r = planner::initialize(p);
+  EXPECT_FALSE(r.feasible);
+  EXPECT_NE(r.infeasible.find("infeasible"), std::string::npos) << r.infeasible;
+  EXPECT_NE(r.infeasible.find("out of reach"), std::string::npos) << r.infeasible;
+  std::cout << r.infeasible << "\n";
+}
+
+}  // namespace
+}  // namespace decant

@@ -1,0 +1,234 @@
+// Every energy and constraint family against central finite differences (toy_problem.h
+// states the tolerance argument), at random trajectories, including ones in collision.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <memory>
+#include <random>
+
+#include "planner/energies/constraints.h"
+#include "planner/energies/obstacle.h"
+#include "planner/energies/pouring.h"
+#include "planner/energies/smooth.h"
+#include "planner/energies/trajectory_kinematics.h"
+#include "planner/optimizer.h"
+#include "tests/planner/toy_problem.h"
+
+namespace decant::planner {
+namespace {
+
+using testing::gradient_error;
+using testing::random_trajectory;
+using testing::toy_problem;
+
+constexpr double kTol = 1e-5;  // relative error, issue 6 (justified in toy_problem.h)
+
+double eval(const Energy& e, TrajectoryKinematics& kin, const Eigen::MatrixXd& q,
+            Eigen::MatrixXd* g = nullptr) {
+  kin.compute(q);
+  if (g) g->setZero(q.rows(), q.cols());
+  return e.evaluate(kin, g);
+}
+
+// Checks `e` at `samples` random trajectories; returns how many had a positive value.
+int check_energy(const Energy& e, const PouringProblem& p, unsigned seed, int samples = 4,
+                 double spread = 0.8) {
+  TrajectoryKinematics kin(p);
+  std::mt19937 rng(seed);
+  int positive = 0;
+  for (int s = 0; s < samples; ++s) {
+    const Eigen::MatrixXd q = random_trajectory(p, rng, spread);
+    Eigen::MatrixXd g;
+    const double v = eval(e, kin, q, &g);
+    positive += v > 0;
+    const double err = gradient_error([&](const Eigen::MatrixXd& x) { return eval(e, kin, x); }, q, g);
+    EXPECT_LT(err, kTol) << e.name() << " sample " << s << " value " << v;
+  }
+  return positive;
+}
+
+TEST(Energies, SmoothGradientAndValue) {
+  const PouringProblem p = toy_problem();
+  SmoothEnergy e(1.7);
+  check_energy(e, p, 1);
+  // A ramp q_i = q_1 + i·δ: ½ (N−1) ‖δ‖² (times the weight).
+  TrajectoryKinematics kin(p);
+  Eigen::MatrixXd q(p.steps(), p.dofs());
+  const Eigen::RowVector4d delta(0.01, -0.02, 0.03, 0.0);
+  for (int i = 0; i < q.rows(); ++i) q.row(i) = p.q1.transpose() + i * delta;
+  EXPECT_NEAR(eval(e, kin, q), 1.7 * 0.5 * (p.steps() - 1) * delta.squaredNorm(), 1e-15);
+}
+
+TEST(Energies, OrientGradientAndValue) {
+  const PouringProblem p = toy_problem();
+  OrientEnergy e(1.0);
+  check_energy(e, p, 2);
+  // All joints at 0: the tip (and the container axis) points up: (Zᵀa)² = 1.
+  TrajectoryKinematics kin(p);
+  EXPECT_NEAR(eval(e, kin, Eigen::MatrixXd::Zero(p.steps(), p.dofs())), 1.0, 1e-12);
+  // Pitch the last joint by 90°: the axis is horizontal at every row: 0.
+  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(p.steps(), p.dofs());
+  q.col(3).setConstant(M_PI / 2);
+  EXPECT_NEAR(eval(e, kin, q), 0.0, 1e-12);
+}
+
+TEST(Energies, DirectionGradient) {
+  const PouringProblem p = toy_problem();
+  DirectionEnergy e(1.0);
+  EXPECT_GT(check_energy(e, p, 3), 0);
+}
+
+TEST(Energies, HintGradient) {
+  const PouringProblem p = toy_problem();
+  HintEnergy e(1e3);
+  EXPECT_GT(check_energy(e, p, 4), 0);
+}
+
+TEST(Energies, StaticObstacleGradientPlaneInCollision) {
+  PouringProblem p = toy_problem();
+  p.field = std::make_shared<testing::PlaneField>(0.55);  // cuts through the arm's spheres
+  ObstacleEnergy e(ObstacleEnergy::Part::Static, 1.3);
+  EXPECT_EQ(check_energy(e, p, 5), 4) << "every sample must have spheres within ε of the plane";
+}
+
+TEST(Energies, StaticObstacleGradientBallInCollision) {
+  PouringProblem p = toy_problem();
+  p.field = std::make_shared<testing::BallField>(Eigen::Vector3d(0.2, 0.0, 0.75), 0.15);
+  ObstacleEnergy e(ObstacleEnergy::Part::Static, 1.0);
+  EXPECT_GT(check_energy(e, p, 6, 6), 0);
+}
+
+TEST(Energies, SelfCollisionGradientInCollision) {
+  PouringProblem p = toy_problem();
+  p.safety_margin = 0.5;  // large: pairs (link 2, container) overlap in every sample
+  ObstacleEnergy e(ObstacleEnergy::Part::Self, 1.0);
+  EXPECT_EQ(check_energy(e, p, 7), 4);
+}
+
+TEST(Energies, ObstacleValueIsIndependentOfThreadCount) {
+  PouringProblem p = toy_problem(3.0);  // N = 301: many row blocks
+  p.field = std::make_shared<testing::PlaneField>(0.55);
+  ObstacleEnergy e(ObstacleEnergy::Part::Static);
+  TrajectoryKinematics kin(p);
+  std::mt19937 rng(8);
+  const Eigen::MatrixXd q = random_trajectory(p, rng, 0.8);
+  Eigen::MatrixXd g1, g2;
+  double v1, v2;
+  {
+    tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+    v1 = eval(e, kin, q, &g1);
+  }
+  {
+    tbb::global_control two(tbb::global_control::max_allowed_parallelism, 2);
+    TrajectoryKinematics kin2(p);
+    v2 = eval(e, kin2, q, &g2);
+  }
+  EXPECT_GT(v1, 0.0);
+  EXPECT_EQ(v1, v2);  // bitwise: per-row partials summed in row order
+  EXPECT_EQ((g1 - g2).cwiseAbs().maxCoeff(), 0.0);
+}
+
+// Each aggregated block c_b of every family against finite differences.
+void check_family(const ConstraintFamily& fam, const PouringProblem& p, unsigned seed,
+                  double spread, int blocks = 3) {
+  TrajectoryKinematics kin(p);
+  std::mt19937 rng(seed);
+  int violated = 0;
+  for (int s = 0; s < 3; ++s) {
+    const Eigen::MatrixXd q = random_trajectory(p, rng, spread);
+    kin.compute(q);
+    std::vector<double> c(blocks);
+    std::vector<Eigen::MatrixXd> g(blocks, Eigen::MatrixXd::Zero(p.steps(), p.dofs()));
+    fam.aggregate(kin, blocks, c.data(), &g);
+    for (int b = 0; b < blocks; ++b) {
+      violated += c[b] > 0;
+      auto f = [&](const Eigen::MatrixXd& x) {
+        kin.compute(x);
+        std::vector<double> cc(blocks);
+        fam.aggregate(kin, blocks, cc.data(), nullptr);
+        return cc[b];
+      };
+      if (c[b] > 0) {
+        EXPECT_LT(gradient_error(f, q, g[b]), kTol) << fam.name() << " block " << b;
+      }
+    }
+  }
+  EXPECT_GT(violated, 0) << fam.name() << ": the samples must violate some constraint";
+}
+
+TEST(Constraints, VelocityGradient) { check_family(VelocityLimits(), toy_problem(), 11, 0.05); }
+TEST(Constraints, PositionGradient) {
+  PouringProblem p = toy_problem();
+  p.lower = Eigen::Vector4d::Constant(-0.2);
+  p.upper = Eigen::Vector4d(0.3, 0.5, 0.8, 0.6);
+  p.q1 = Eigen::Vector4d(0.0, 0.3, 0.6, 0.4);
+  check_family(PositionLimits(), p, 12, 0.6);
+}
+TEST(Constraints, ObstacleClearanceGradient) {
+  PouringProblem p = toy_problem();
+  p.field = std::make_shared<testing::PlaneField>(0.55);
+  check_family(ObstacleClearance(), p, 13, 0.8);
+}
+TEST(Constraints, SelfClearanceGradient) {
+  PouringProblem p = toy_problem();
+  p.safety_margin = 0.3;
+  check_family(SelfClearance(), p, 14, 0.8);
+}
+
+TEST(Constraints, WorstNamesJointAndStep) {
+  PouringProblem p = toy_problem();
+  TrajectoryKinematics kin(p);
+  Eigen::MatrixXd q = p.q1.transpose().replicate(p.steps(), 1);
+  q(4, 2) += 0.05;  // rows 3->4 and 4->5 move joint j3 at 5 rad/s > 1.5 rad/s
+  kin.compute(q);
+  const Violation v = VelocityLimits().worst(kin);
+  EXPECT_NEAR(v.amount, 0.05 / 0.01 - 1.5, 1e-9);
+  EXPECT_EQ(v.step, 4);
+  EXPECT_NE(v.where.find("j3"), std::string::npos) << v.where;
+}
+
+// The optimizer's objective in NLopt's variables (both parameterizations) against finite
+// differences: the chain rule through q_i = q_1 + Σ Δq_k.
+class Parameterizations : public ::testing::TestWithParam<Parameterization> {};
+
+TEST_P(Parameterizations, ObjectiveGradientInVariables) {
+  PouringProblem p = toy_problem();
+  p.field = std::make_shared<testing::PlaneField>(0.55);
+  p.solver.parameterization = GetParam();
+  TrajectoryOptimizer opt(p);
+  opt.add_energy(std::make_unique<ObstacleEnergy>(ObstacleEnergy::Part::Static));
+  opt.add_energy(std::make_unique<ObstacleEnergy>(ObstacleEnergy::Part::Self));
+  opt.add_energy(std::make_unique<SmoothEnergy>());
+  opt.add_energy(std::make_unique<OrientEnergy>());
+  opt.add_energy(std::make_unique<DirectionEnergy>());
+  opt.add_energy(std::make_unique<HintEnergy>(1e3));
+  std::mt19937 rng(21);
+  const Eigen::MatrixXd q = random_trajectory(p, rng, 0.5);
+  const int nv = (p.steps() - 1) * p.dofs();
+  std::vector<double> x(nv), gx(nv);
+  opt.to_variables(q, x.data());
+  Eigen::MatrixXd qq, gq;
+  opt.to_trajectory(x.data(), qq);
+  EXPECT_LT((qq - q).cwiseAbs().maxCoeff(), 1e-12);
+  opt.evaluate(qq, &gq);
+  opt.gradient_to_variables(gq, gx.data());
+  auto f = [&](std::vector<double> xv) {
+    opt.to_trajectory(xv.data(), qq);
+    return opt.evaluate(qq);
+  };
+  double worst = 0, scale = 0;
+  for (int k = 0; k < nv; ++k) {
+    std::vector<double> xp = x, xm = x;
+    xp[k] += 1e-6;
+    xm[k] -= 1e-6;
+    worst = std::max(worst, std::abs((f(xp) - f(xm)) / 2e-6 - gx[k]));
+    scale = std::max(scale, std::abs(gx[k]));
+  }
+  EXPECT_LT(worst / scale, kTol);
+}
+
+INSTANTIATE_TEST_SUITE_P(Both, Parameterizations,
+                         ::testing::Values(Parameterization::Increments, Parameterization::Positions));
+
+}  // namespace
+}  // namespace decant::planner
