@@ -64,16 +64,35 @@ constexpr int pair_of(int a, int b) { return a + b - 1; }  // a != b
 
 inline double liquid_fraction(double phi, double h) { return std::clamp(0.5 - phi / h, 0.0, 1.0); }
 
+// The same offset in the compact storage: slot k, local cell l, offset in {-1,0,1}^3.
+inline long offset_slot(const std::vector<int32_t>& slot_nbr, std::size_t k, Int3 l, int dx, int dy, int dz) {
+  const int x = l.x + dx, y = l.y + dy, z = l.z + dz;
+  const int bx = x >> 3, by = y >> 3, bz = z >> 3;
+  if ((bx | by | bz) == 0) return static_cast<long>(k * kNc) + local_index(x, y, z);
+  const int s = slot_nbr[k * 27 + static_cast<std::size_t>((bx + 1) * 9 + (by + 1) * 3 + (bz + 1))];
+  return s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + local_index(x, y, z);
+}
+inline long step_slot(const std::vector<int32_t>& slot_nbr, std::size_t k, Int3 l, int axis, int sign) {
+  int d[3] = {0, 0, 0};
+  d[axis] = sign;
+  return offset_slot(slot_nbr, k, l, d[0], d[1], d[2]);
+}
+
 }  // namespace
 
+long ViscositySystem::loc(long global) const {
+  if (global < 0) return -1;
+  const int32_t s = slot_[static_cast<std::size_t>(global) / kNc];
+  return s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + (global % kBlockVoxels);
+}
+
 std::size_t ViscositySystem::memory_bytes() const {
-  std::size_t s = wc_.capacity() * 8 + phi_eff_.capacity() * 4 + solid_cell_.capacity() + work_blocks_.capacity() * 4;
-  for (int a = 0; a < 3; ++a) {
-    const std::size_t k = static_cast<std::size_t>(a);
-    s += dirichlet_[k].capacity() + (we_[k].capacity() + X_[k].capacity() + Tc_[k].capacity() + Te_[k].capacity()) * 8 +
-         (ca_[k].capacity() + cb_[k].capacity()) * 4;
-  }
-  s += row_axis_.capacity() + row_cell_.capacity() * 4 + row_nbr_.capacity() * 8 +
+  std::size_t s = (wc_.capacity() + phi_eff_.capacity()) * 4 + solid_cell_.capacity() + work_slots_.capacity() * 4 +
+                  (slot_.capacity() + rel_blocks_.capacity() + slot_nbr_.capacity()) * 4;
+  for (std::size_t k = 0; k < 3; ++k)
+    s += kind_[k].capacity() + (X_[k].capacity() + Tc_[k].capacity() + Te_[k].capacity()) * 8 +
+         (we_[k].capacity() + ca_[k].capacity() + cb_[k].capacity()) * 4;
+  s += row_axis_.capacity() + (row_cell_.capacity() + row_loc_.capacity() + row_nbr_.capacity()) * 4 +
        (mass_.capacity() + diag_.capacity() + x_.capacity() + r_.capacity() + z_.capacity() + p_.capacity() +
         q_.capacity() + b_.capacity()) * 8;
   return s;
@@ -87,175 +106,232 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
                fraction[0].size());
   DECANT_CHECK(prm.viscosity_cell.empty() || prm.viscosity_cell.size() == nc,
                "solve_viscosity: viscosity_cell must be empty or hold ", nc, " values, got ", prm.viscosity_cell.size());
-  DECANT_CHECK(prm.h > 0 && prm.dt >= 0 && prm.density > 0, "solve_viscosity: expected h > 0, dt >= 0, density > 0, got h ",
-               prm.h, ", dt ", prm.dt, ", density ", prm.density);
+  DECANT_CHECK(!prm.weight || ((*prm.weight)[0].size() == nc && (*prm.weight)[1].size() == nc && (*prm.weight)[2].size() == nc),
+               "solve_viscosity: expected face weights for ", nc, " cells");
+  DECANT_CHECK(prm.h > 0 && prm.dt >= 0 && prm.density > 0 && prm.full_weight > 0,
+               "solve_viscosity: expected h > 0, dt >= 0, density > 0, full_weight > 0, got h ", prm.h, ", dt ", prm.dt,
+               ", density ", prm.density, ", full_weight ", prm.full_weight);
   topo_ = &topo;
   const double h = prm.h, kappa = prm.dt / (prm.density * h * h);
   const float thr = static_cast<float>(opt.solid_threshold);
-  auto mu = [&](long c) { return prm.viscosity_cell.empty() ? prm.viscosity : static_cast<double>(prm.viscosity_cell[static_cast<std::size_t>(c)]); };
+  auto mu = [&](long g) {
+    return prm.viscosity_cell.empty() ? prm.viscosity : static_cast<double>(prm.viscosity_cell[static_cast<std::size_t>(g)]);
+  };
 
-  solid_cell_.assign(nc, 0);
-  phi_eff_.resize(nc);
-  wc_.assign(nc, 0.0);
-  for (int a = 0; a < 3; ++a) {
-    const std::size_t k = static_cast<std::size_t>(a);
-    dirichlet_[k].resize(nc);
-    we_[k].assign(nc, 0.0);
-    ca_[k].assign(nc, 1.0f);
-    cb_[k].assign(nc, 1.0f);
-    X_[k].assign(nc, 0.0);
-    Tc_[k].assign(nc, 0.0);
-    Te_[k].assign(nc, 0.0);
+  // 0. Relevant blocks: within one block of a cell with phi < h/2 (stress weights vanish
+  // elsewhere; the solid extension of phi reaches one cell).
+  std::vector<uint8_t> near(nb, 0);
+  for_range(nb, 8, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t b = b0; b < b1; ++b) {
+      const float* ph = phi.data() + b * kNc;
+      bool any = false;
+      for (std::size_t l = 0; l < kNc && !any; ++l) any = ph[l] < 0.5 * h;
+      near[b] = any ? 1 : 0;
+    }
+  });
+  slot_.assign(nb, -1);
+  rel_blocks_.clear();
+  for (std::size_t b = 0; b < nb; ++b) {
+    bool rel = near[b] != 0;
+    for (int d = 0; d < 27 && !rel; ++d) {
+      const int n = topo.neighbour(b, d / 9 - 1, (d / 3) % 3 - 1, d % 3 - 1);
+      rel = n >= 0 && near[static_cast<std::size_t>(n)];
+    }
+    if (rel) {
+      slot_[b] = static_cast<int32_t>(rel_blocks_.size());
+      rel_blocks_.push_back(static_cast<uint32_t>(b));
+    }
+  }
+  const std::size_t nr = rel_blocks_.size(), ncr = nr * kNc;
+  slot_nbr_.resize(nr * 27);
+  for (std::size_t k = 0; k < nr; ++k)
+    for (int d = 0; d < 27; ++d) {
+      const int n = topo.neighbour(rel_blocks_[k], d / 9 - 1, (d / 3) % 3 - 1, d % 3 - 1);
+      slot_nbr_[k * 27 + static_cast<std::size_t>(d)] = n < 0 ? -1 : slot_[static_cast<std::size_t>(n)];
+    }
+  solid_cell_.resize(ncr);
+  phi_eff_.resize(ncr);
+  wc_.resize(ncr);
+  for (std::size_t a = 0; a < 3; ++a) {
+    kind_[a].resize(ncr);
+    we_[a].resize(ncr);
+    ca_[a].resize(ncr);
+    cb_[a].resize(ncr);
+    X_[a].assign(ncr, 0.0);
+    Tc_[a].resize(ncr);
+    Te_[a].resize(ncr);
   }
   // 1. Solid cells (mean open fraction of the six faces < 1/2) and Dirichlet faces.
-  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
-    for (std::size_t b = b0; b < b1; ++b)
+  for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k) {
+      const std::size_t b = rel_blocks_[k];
       for (int l = 0; l < kBlockVoxels; ++l) {
-        const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+        const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
-        float s = 0;
+        float sum = 0;
         for (int a = 0; a < 3; ++a) {
-          const std::size_t k = static_cast<std::size_t>(a);
+          const std::size_t ax = static_cast<std::size_t>(a);
           const long up = step(topo, b, lc, a, 1);
-          s += fraction[k][c] + (up >= 0 ? fraction[k][static_cast<std::size_t>(up)] : 1.0f);
-          dirichlet_[k][c] = fraction[k][c] < thr ? 1 : 0;
+          sum += fraction[ax][c] + (up >= 0 ? fraction[ax][static_cast<std::size_t>(up)] : 1.0f);
+          kind_[ax][i] = fraction[ax][c] < thr ? 1 : 0;
         }
-        solid_cell_[c] = s < 3.0f ? 1 : 0;
+        solid_cell_[i] = sum < 3.0f ? 1 : 0;
       }
+    }
   });
   // 2. The liquid level set extended one cell into the solid: a solid cell takes the
   // smallest phi of its non-solid face neighbours (so wall edges count as liquid).
-  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
-    for (std::size_t b = b0; b < b1; ++b)
+  for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k) {
+      const std::size_t b = rel_blocks_[k];
       for (int l = 0; l < kBlockVoxels; ++l) {
-        const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+        const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
         float v = phi[c];
-        if (solid_cell_[c]) {
+        if (solid_cell_[i]) {
           const Int3 lc = local_coord(l);
           for (int a = 0; a < 3; ++a)
-            for (int s = -1; s <= 1; s += 2) {
-              const long n = step(topo, b, lc, a, s);
-              if (n >= 0 && !solid_cell_[static_cast<std::size_t>(n)]) v = std::min(v, phi[static_cast<std::size_t>(n)]);
+            for (int sg = -1; sg <= 1; sg += 2) {
+              const long ng = step(topo, b, lc, a, sg), ni = loc(ng);
+              if (ni >= 0 && !solid_cell_[static_cast<std::size_t>(ni)]) v = std::min(v, phi[static_cast<std::size_t>(ng)]);
             }
         }
-        phi_eff_[c] = v;
+        phi_eff_[i] = v;
       }
+    }
   });
-  auto pe = [&](long c) { return c >= 0 ? static_cast<double>(phi_eff_[static_cast<std::size_t>(c)]) : h; };
-  // 3. Stress weights of cells and edges, wall distance fractions, work blocks.
-  std::vector<uint8_t> work(nb, 0);
-  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
-    for (std::size_t b = b0; b < b1; ++b) {
+  auto pe = [&](long i) { return i >= 0 ? static_cast<double>(phi_eff_[static_cast<std::size_t>(i)]) : h; };
+  // 3. Stress weights of cells and edges, wall distance fractions, work slots.
+  std::vector<uint8_t> work(nr, 0);
+  for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k) {
+      const std::size_t b = rel_blocks_[k];
       bool any = false;
       for (int l = 0; l < kBlockVoxels; ++l) {
-        const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+        const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
-        const double vc = liquid_fraction(pe(static_cast<long>(c)), h);
-        wc_[c] = 2.0 * kappa * mu(static_cast<long>(c)) * vc;
-        any = any || wc_[c] > 0;
+        const double vc = liquid_fraction(pe(static_cast<long>(i)), h);
+        wc_[i] = static_cast<float>(2.0 * kappa * mu(static_cast<long>(c)) * vc);
+        any = any || wc_[i] > 0;
         for (int p = 0; p < 3; ++p) {
+          const std::size_t pk = static_cast<std::size_t>(p);
+          we_[pk][i] = 0.0f;
+          ca_[pk][i] = 1.0f;
+          cb_[pk][i] = 1.0f;
           const int al = kAlpha[p], be = kBeta[p];
           int da[3] = {0, 0, 0}, db[3] = {0, 0, 0};
           da[al] = -1;
           db[be] = -1;
-          const long cA = offset_cell(topo, b, lc, da[0], da[1], da[2]);                          // c - e_alpha
-          const long cB = offset_cell(topo, b, lc, db[0], db[1], db[2]);                          // c - e_beta
-          const long cAB = offset_cell(topo, b, lc, da[0] + db[0], da[1] + db[1], da[2] + db[2]);  // both
-          const double phie = 0.25 * (pe(static_cast<long>(c)) + pe(cA) + pe(cB) + pe(cAB));
-          const double ve = liquid_fraction(phie, h);
+          const long gA = offset_cell(topo, b, lc, da[0], da[1], da[2]);                          // c - e_alpha
+          const long gB = offset_cell(topo, b, lc, db[0], db[1], db[2]);                          // c - e_beta
+          const long gAB = offset_cell(topo, b, lc, da[0] + db[0], da[1] + db[1], da[2] + db[2]);  // both
+          const long iA = loc(gA), iB = loc(gB), iAB = loc(gAB);
+          const double ve = liquid_fraction(0.25 * (pe(static_cast<long>(i)) + pe(iA) + pe(iB) + pe(iAB)), h);
           if (ve <= 0) continue;
           double m = mu(static_cast<long>(c));
           int nm = 1;
-          for (long q : {cA, cB, cAB})
-            if (q >= 0) {
-              m += mu(q);
+          for (long g : {gA, gB, gAB})
+            if (g >= 0) {
+              m += mu(g);
               ++nm;
             }
           m /= nm;
           // theta of a pair (P on the + side, Q on the - side): wall distance / h.
-          auto theta = [&](int axis, long P, long Q) {
-            const std::size_t k = static_cast<std::size_t>(axis);
-            const bool dP = dirichlet_[k][static_cast<std::size_t>(P)] != 0;
-            const bool dQ = Q < 0 || dirichlet_[k][static_cast<std::size_t>(Q)] != 0;
+          auto theta = [&](int axis, long gQ, long iQ) {
+            const std::size_t ax = static_cast<std::size_t>(axis);
+            const bool dP = kind_[ax][i] == 1;
+            const bool dQ = iQ < 0 || kind_[ax][static_cast<std::size_t>(iQ)] == 1;
             if (dP == dQ) return 1.0;
-            const double fP = fraction[k][static_cast<std::size_t>(P)];
-            const double fQ = Q < 0 ? 1.0 : static_cast<double>(fraction[k][static_cast<std::size_t>(Q)]);
+            const double fP = fraction[ax][c];
+            const double fQ = gQ < 0 ? 1.0 : static_cast<double>(fraction[ax][static_cast<std::size_t>(gQ)]);
             return std::clamp(fP + fQ - 0.5, opt.theta_min, 1.0);
           };
-          const double ta = theta(al, static_cast<long>(c), cB), tb = theta(be, static_cast<long>(c), cA);
-          const std::size_t k = static_cast<std::size_t>(p);
-          we_[k][c] = kappa * m * ve * std::min(ta, tb);
-          ca_[k][c] = static_cast<float>(1.0 / ta);
-          cb_[k][c] = static_cast<float>(1.0 / tb);
-          any = any || we_[k][c] > 0;
+          const double ta = theta(al, gB, iB), tb = theta(be, gA, iA);
+          we_[pk][i] = static_cast<float>(kappa * m * ve * std::min(ta, tb));
+          ca_[pk][i] = static_cast<float>(1.0 / ta);
+          cb_[pk][i] = static_cast<float>(1.0 / tb);
+          any = any || we_[pk][i] > 0;
         }
       }
-      work[b] = any ? 1 : 0;
+      work[k] = any ? 1 : 0;
     }
   });
-  work_blocks_.clear();
-  for (std::size_t b = 0; b < nb; ++b)
-    if (work[b]) work_blocks_.push_back(static_cast<uint32_t>(b));
+  work_slots_.clear();
+  for (std::size_t k = 0; k < nr; ++k) {
+    if (work[k]) {
+      work_slots_.push_back(static_cast<uint32_t>(k));
+      continue;
+    }
+    for (std::size_t a = 0; a < 3; ++a) {  // no stress there: zero once, never written
+      std::fill_n(Tc_[a].begin() + static_cast<long>(k * kNc), kNc, 0.0);
+      std::fill_n(Te_[a].begin() + static_cast<long>(k * kNc), kNc, 0.0);
+    }
+  }
   // 4. Unknowns: open faces with liquid mass or a stressed control volume beside them,
   // numbered by block, voxel, axis.
-  auto is_unknown = [&](std::size_t b, int l, int a, double* vf_out) {
-    const std::size_t c = b * kNc + static_cast<std::size_t>(l);
-    const std::size_t k = static_cast<std::size_t>(a);
-    if (dirichlet_[k][c]) return false;
-    const Int3 lc = local_coord(l);
-    const long lo = step(topo, b, lc, a, -1);
-    const double vf = liquid_fraction(0.5 * (pe(lo) + pe(static_cast<long>(c))), h);
-    if (vf_out) *vf_out = vf;
-    if (vf > 0 || wc_[c] > 0 || (lo >= 0 && wc_[static_cast<std::size_t>(lo)] > 0)) return true;
-    for (int bb = 0; bb < 3; ++bb) {
-      if (bb == a) continue;
-      const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
-      if (we_[p][c] > 0) return true;
-      const long up = step(topo, b, lc, bb, 1);
-      if (up >= 0 && we_[p][static_cast<std::size_t>(up)] > 0) return true;
-    }
-    return false;
-  };
-  std::vector<uint32_t> count(nb + 1, 0);
-  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
-    for (std::size_t b = b0; b < b1; ++b) {
+  std::vector<uint32_t> count(nr + 1, 0);
+  for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k) {
       uint32_t n = 0;
-      for (int l = 0; l < kBlockVoxels; ++l)
-        for (int a = 0; a < 3; ++a) n += is_unknown(b, l, a, nullptr) ? 1 : 0;
-      count[b + 1] = n;
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t i = k * kNc + static_cast<std::size_t>(l);
+        const Int3 lc = local_coord(l);
+        for (int a = 0; a < 3; ++a) {
+          const std::size_t ax = static_cast<std::size_t>(a);
+          if (kind_[ax][i] == 1) continue;
+          const long lo = step_slot(slot_nbr_, k, lc, a, -1);
+          bool unknown = liquid_fraction(0.5 * (pe(lo) + pe(static_cast<long>(i))), h) > 0 || wc_[i] > 0 ||
+                         (lo >= 0 && wc_[static_cast<std::size_t>(lo)] > 0);
+          for (int bb = 0; bb < 3 && !unknown; ++bb) {
+            if (bb == a) continue;
+            const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
+            const long up = step_slot(slot_nbr_, k, lc, bb, 1);
+            unknown = we_[p][i] > 0 || (up >= 0 && we_[p][static_cast<std::size_t>(up)] > 0);
+          }
+          if (unknown) {
+            kind_[ax][i] = 2;
+            ++n;
+          }
+        }
+      }
+      count[k + 1] = n;
     }
   });
-  for (std::size_t b = 0; b < nb; ++b) count[b + 1] += count[b];
-  const std::size_t n = count[nb];
+  for (std::size_t k = 0; k < nr; ++k) count[k + 1] += count[k];
+  const std::size_t n = count[nr];
   row_axis_.resize(n);
   row_cell_.resize(n);
+  row_loc_.resize(n);
   row_nbr_.resize(3 * n);
   mass_.resize(n);
   diag_.resize(n);
-  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
-    for (std::size_t b = b0; b < b1; ++b) {
-      std::size_t r = count[b];
-      for (int l = 0; l < kBlockVoxels; ++l)
+  for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k) {
+      const std::size_t b = rel_blocks_[k];
+      std::size_t r = count[k];
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
+        const Int3 lc = local_coord(l);
         for (int a = 0; a < 3; ++a) {
-          double vf = 0;
-          if (!is_unknown(b, l, a, &vf)) continue;
-          const std::size_t c = b * kNc + static_cast<std::size_t>(l);
-          const Int3 lc = local_coord(l);
+          const std::size_t ax = static_cast<std::size_t>(a);
+          if (kind_[ax][i] != 2) continue;
           row_axis_[r] = static_cast<uint8_t>(a);
           row_cell_[r] = static_cast<uint32_t>(c);
-          const long lo = step(topo, b, lc, a, -1);
-          row_nbr_[3 * r] = lo;
-          double d = std::max(vf, opt.min_mass);
+          row_loc_[r] = static_cast<uint32_t>(i);
+          const long lo = step_slot(slot_nbr_, k, lc, a, -1);
+          row_nbr_[3 * r] = static_cast<int32_t>(lo);
+          const double vf = liquid_fraction(0.5 * (pe(lo) + pe(static_cast<long>(i))), h);
+          const double m = prm.weight ? (*prm.weight)[ax][c] / prm.full_weight : vf;
+          double d = std::max(m, opt.min_mass);
           mass_[r] = d;
-          d += wc_[c] + (lo >= 0 ? wc_[static_cast<std::size_t>(lo)] : 0.0);
-          int slot = 1;
+          d += wc_[i] + (lo >= 0 ? wc_[static_cast<std::size_t>(lo)] : 0.0f);
+          int sl = 1;
           for (int bb = 0; bb < 3; ++bb) {
             if (bb == a) continue;
             const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
             const std::vector<float>& coef = a < bb ? ca_[p] : cb_[p];
-            const long up = step(topo, b, lc, bb, 1);
-            row_nbr_[3 * r + static_cast<std::size_t>(slot++)] = up;
-            d += static_cast<double>(coef[c]) * coef[c] * we_[p][c];
+            const long up = step_slot(slot_nbr_, k, lc, bb, 1);
+            row_nbr_[3 * r + static_cast<std::size_t>(sl++)] = static_cast<int32_t>(up);
+            d += static_cast<double>(coef[i]) * coef[i] * we_[p][i];
             if (up >= 0) {
               const std::size_t u = static_cast<std::size_t>(up);
               d += static_cast<double>(coef[u]) * coef[u] * we_[p][u];
@@ -264,33 +340,34 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           diag_[r] = d;
           ++r;
         }
+      }
     }
   });
 }
 
 void ViscositySystem::strains(bool threaded) {
-  const SparseTopology& topo = *topo_;
-  for_range(work_blocks_.size(), 2, threaded, [&](std::size_t w0, std::size_t w1) {
+  for_range(work_slots_.size(), 2, threaded, [&](std::size_t w0, std::size_t w1) {
     for (std::size_t w = w0; w < w1; ++w) {
-      const std::size_t b = work_blocks_[w];
+      const std::size_t k = work_slots_[w];
       for (int l = 0; l < kBlockVoxels; ++l) {
-        const std::size_t c = b * kNc + static_cast<std::size_t>(l);
+        const std::size_t i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
         long up[3], lo[3];
         for (int a = 0; a < 3; ++a) {
-          up[a] = step(topo, b, lc, a, 1);
-          lo[a] = step(topo, b, lc, a, -1);
+          up[a] = step_slot(slot_nbr_, k, lc, a, 1);
+          lo[a] = step_slot(slot_nbr_, k, lc, a, -1);
         }
-        auto X = [&](int a, long i) { return i >= 0 ? X_[static_cast<std::size_t>(a)][static_cast<std::size_t>(i)] : 0.0; };
+        auto X = [&](int a, long j) { return j >= 0 ? X_[static_cast<std::size_t>(a)][static_cast<std::size_t>(j)] : 0.0; };
+        const double wc = wc_[i];
         for (int a = 0; a < 3; ++a)
-          Tc_[static_cast<std::size_t>(a)][c] = wc_[c] * (X(a, up[a]) - X_[static_cast<std::size_t>(a)][c]);
+          Tc_[static_cast<std::size_t>(a)][i] = wc * (X(a, up[a]) - X_[static_cast<std::size_t>(a)][i]);
         for (int p = 0; p < 3; ++p) {
-          const std::size_t k = static_cast<std::size_t>(p);
+          const std::size_t pk = static_cast<std::size_t>(p);
           const int al = kAlpha[p], be = kBeta[p];
-          const double we = we_[k][c];
-          Te_[k][c] = we == 0 ? 0.0
-                              : we * (ca_[k][c] * (X_[static_cast<std::size_t>(al)][c] - X(al, lo[be])) +
-                                      cb_[k][c] * (X_[static_cast<std::size_t>(be)][c] - X(be, lo[al])));
+          const double we = we_[pk][i];
+          Te_[pk][i] = we == 0 ? 0.0
+                               : we * (ca_[pk][i] * (X_[static_cast<std::size_t>(al)][i] - X(al, lo[be])) +
+                                       cb_[pk][i] * (X_[static_cast<std::size_t>(be)][i] - X(be, lo[al])));
         }
       }
     }
@@ -303,18 +380,18 @@ void ViscositySystem::gather(std::vector<double>& y, bool threaded) {
   for_range(n, 2048, threaded, [&](std::size_t r0, std::size_t r1) {
     for (std::size_t r = r0; r < r1; ++r) {
       const int a = row_axis_[r];
-      const std::size_t c = row_cell_[r];
+      const std::size_t i = row_loc_[r];
       const std::vector<double>& tc = Tc_[static_cast<std::size_t>(a)];
       const long lo = row_nbr_[3 * r];
-      double v = (lo >= 0 ? tc[static_cast<std::size_t>(lo)] : 0.0) - tc[c];
-      int slot = 1;
+      double v = (lo >= 0 ? tc[static_cast<std::size_t>(lo)] : 0.0) - tc[i];
+      int sl = 1;
       for (int bb = 0; bb < 3; ++bb) {
         if (bb == a) continue;
         const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
         const std::vector<float>& coef = a < bb ? ca_[p] : cb_[p];
         const std::vector<double>& te = Te_[p];
-        const long up = row_nbr_[3 * r + static_cast<std::size_t>(slot++)];
-        v += coef[c] * te[c];
+        const long up = row_nbr_[3 * r + static_cast<std::size_t>(sl++)];
+        v += coef[i] * te[i];
         if (up >= 0) v -= coef[static_cast<std::size_t>(up)] * te[static_cast<std::size_t>(up)];
       }
       y[r] = v;
@@ -326,7 +403,7 @@ void ViscositySystem::apply(const std::vector<double>& x, std::vector<double>& y
   const std::size_t n = unknowns();
   DECANT_CHECK(x.size() == n, "ViscositySystem::apply: expected ", n, " values, got ", x.size());
   for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
-    for (std::size_t r = r0; r < r1; ++r) X_[row_axis_[r]][row_cell_[r]] = x[r];
+    for (std::size_t r = r0; r < r1; ++r) X_[row_axis_[r]][row_loc_[r]] = x[r];
   });
   strains(threaded);
   gather(y, threaded);
@@ -337,16 +414,18 @@ void ViscositySystem::apply(const std::vector<double>& x, std::vector<double>& y
 }
 
 void ViscositySystem::apply_dirichlet(const FaceArrays& values, std::vector<double>& y, bool threaded) {
-  const std::size_t nc = topo_->num_cells();
-  for (std::size_t a = 0; a < 3; ++a) {
-    std::vector<double>& X = X_[a];
-    const std::vector<uint8_t>& d = dirichlet_[a];
-    const std::vector<float>& v = values[a];
-    DECANT_CHECK(v.size() == nc, "solve_viscosity: expected solid velocities for ", nc, " cells, got ", v.size());
-    for_range(nc, 1 << 14, threaded, [&](std::size_t i0, std::size_t i1) {
-      for (std::size_t i = i0; i < i1; ++i) X[i] = d[i] ? static_cast<double>(v[i]) : 0.0;
-    });
-  }
+  const std::size_t nc = topo_->num_cells(), nr = rel_blocks_.size();
+  for (std::size_t a = 0; a < 3; ++a)
+    DECANT_CHECK(values[a].size() == nc, "solve_viscosity: expected solid velocities for ", nc, " cells, got ",
+                 values[a].size());
+  for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k)
+      for (std::size_t a = 0; a < 3; ++a)
+        for (std::size_t l = 0; l < kNc; ++l) {
+          const std::size_t i = k * kNc + l;
+          X_[a][i] = kind_[a][i] == 1 ? static_cast<double>(values[a][rel_blocks_[k] * kNc + l]) : 0.0;
+        }
+  });
   strains(threaded);
   gather(y, threaded);
   for (std::size_t a = 0; a < 3; ++a) std::fill(X_[a].begin(), X_[a].end(), 0.0);

@@ -58,6 +58,12 @@ struct ViscosityParams {
   double density = 1000.0;   // kg/m^3
   double viscosity = 0.0;    // dynamic viscosity mu, Pa s (used where viscosity_cell is empty)
   std::span<const float> viscosity_cell;  // optional: mu per cell (num_cells values), Pa s
+  // Optional P2G weight sums per face. If given, the face masses are the particles' mass
+  // on the face, m_f = weight_f / full_weight (floored), instead of the liquid fraction
+  // from phi: the measure in which FLIP's grid-to-particle update sees momentum, so the
+  // solve conserves the particles' linear and angular momentum, not a grid proxy of it.
+  const FaceArrays* weight = nullptr;
+  double full_weight = 8.0;  // weight sum of a face inside the liquid (particles per cell)
 };
 
 struct ViscosityOptions {
@@ -90,7 +96,10 @@ class ViscositySystem {
   const std::vector<double>& mass() const { return mass_; }
   const std::vector<double>& diagonal() const { return diag_; }
   // Dirichlet (solid) face: its velocity is the solid's, not solved for.
-  bool dirichlet(int axis, std::size_t cell) const { return dirichlet_[static_cast<std::size_t>(axis)][cell] != 0; }
+  bool dirichlet(int axis, std::size_t cell) const {
+    const long i = loc(static_cast<long>(cell));
+    return i >= 0 && kind_[static_cast<std::size_t>(axis)][static_cast<std::size_t>(i)] == 1;
+  }
 
   // y = A x (with_mass) or y = K x (the stress part), Dirichlet faces held at 0.
   void apply(const std::vector<double>& x, std::vector<double>& y, bool with_mass, bool threaded = true);
@@ -102,17 +111,23 @@ class ViscositySystem {
  private:
   void strains(bool threaded);                       // X -> Tc, Te (work blocks)
   void gather(std::vector<double>& y, bool threaded);  // Tc, Te -> y (unknown rows)
+  long loc(long global) const;                       // global cell -> compact index, or -1
 
+  // Storage is compact: only the blocks within one block of the liquid (phi < h/2) hold
+  // values ("relevant" blocks, slot k at k * 512); the rest of the topology has no stress.
   const SparseTopology* topo_ = nullptr;
-  std::array<std::vector<uint8_t>, 3> dirichlet_;
-  std::vector<double> wc_;                 // 2 k mu_c V_c per cell, k = dt / (rho h^2)
-  std::array<std::vector<double>, 3> we_;  // k mu_e V_e theta_e per edge (pairs xy, xz, yz)
+  std::vector<int32_t> slot_;               // global block -> slot, -1 if not relevant
+  std::vector<uint32_t> rel_blocks_;        // slot -> global block
+  std::vector<int32_t> slot_nbr_;           // 27 per slot: neighbouring slot or -1
+  std::array<std::vector<uint8_t>, 3> kind_;  // per face: 0 free, 1 Dirichlet, 2 unknown
+  std::vector<float> wc_;                   // 2 k mu_c V_c per cell, k = dt / (rho h^2)
+  std::array<std::vector<float>, 3> we_;    // k mu_e V_e theta_e per edge (pairs xy, xz, yz)
   std::array<std::vector<float>, 3> ca_, cb_;  // 1/theta of the pair's first / second difference
   std::array<std::vector<double>, 3> X_, Tc_, Te_;
-  std::vector<uint32_t> work_blocks_;      // blocks holding a nonzero stress weight
+  std::vector<uint32_t> work_slots_;        // slots holding a nonzero stress weight
   std::vector<uint8_t> row_axis_;
-  std::vector<uint32_t> row_cell_;
-  std::vector<int64_t> row_nbr_;           // 3 per row: cell - e_a, cell + e_b1, cell + e_b2
+  std::vector<uint32_t> row_cell_, row_loc_;  // global and compact cell of each unknown
+  std::vector<int32_t> row_nbr_;            // 3 per row (compact): cell - e_a, cell + e_b1, cell + e_b2
   std::vector<double> mass_, diag_;
   std::vector<float> phi_eff_;
   std::vector<uint8_t> solid_cell_;

@@ -340,3 +340,44 @@ TEST(ViscositySolve, HighViscosityIsStable) {
     last = e;
   }
 }
+
+// Momentum: with no solids the solve conserves linear and angular momentum exactly in its
+// mass measure (sum m_f e_a,f u_f for translations and rotations: both are in the null
+// space of the symmetric K, so r^T M u** = r^T (M + K) u** = r^T M u*), here for a
+// spinning ball with random noise on top. Tolerance 1e-8 of the momentum's scale: the
+// solve's residual (1e-10) times the velocities' magnitude, plus float storage (1e-7
+// relative per face, averaging out over ~10^4 faces).
+TEST(ViscositySolve, SolveConservesLinearAndAngularMomentum) {
+  Grid g({-6, -6, -6}, {6, 6, 6}, 0.05, [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0.01, 0, 0), 0.23); });
+  const Eigen::Vector3d w(0.2, -1.0, 2.0), c(0.01, 0, 0);
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> d(-0.3, 0.3);
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t i = 0; i < g.topo.num_cells(); ++i)
+      g.u[static_cast<std::size_t>(a)][i] = static_cast<float>(w.cross(g.face(a, i) - c)[a] + d(rng));
+  ViscositySystem s;
+  ViscosityParams p{g.h, 0.01, 1000.0, 5.0, {}};
+  s.build(g.topo, p, g.phi, g.fraction, {});
+  // Momentum measures: translation along each axis and rotation about each axis (about c).
+  auto moments = [&] {
+    std::array<double, 6> m{};
+    for (std::size_t r = 0; r < s.unknowns(); ++r) {
+      const int a = s.row_axis(r);
+      const double v = s.mass()[r] * g.u[static_cast<std::size_t>(a)][s.row_cell(r)];
+      const Eigen::Vector3d x = g.face(a, s.row_cell(r)) - c;
+      m[static_cast<std::size_t>(a)] += v;
+      for (int k = 0; k < 3; ++k) m[3 + static_cast<std::size_t>(k)] += Eigen::Vector3d::Unit(k).cross(x)[a] * v;
+    }
+    return m;
+  };
+  const auto m0 = moments();
+  ViscosityOptions o;
+  o.tolerance = 1e-10;
+  const ViscosityResult r = solve_viscosity(g.topo, p, g.phi, g.fraction, g.u_solid, g.u, o, s);
+  EXPECT_GT(r.iterations, 2);
+  const auto m1 = moments();
+  double scale = 0;
+  for (std::size_t r2 = 0; r2 < s.unknowns(); ++r2) scale += s.mass()[r2];
+  scale *= w.norm() * 0.23;
+  for (int k = 0; k < 6; ++k) EXPECT_NEAR(m1[static_cast<std::size_t>(k)], m0[static_cast<std::size_t>(k)], 1e-8 * scale) << k;
+}

@@ -1,0 +1,206 @@
+// Scene tests of the viscosity slot (engine/viscosity.cpp -> kernels/viscosity_solve.h)
+// in the whole step: FLIP, pressure and the viscous solve together. Each states its
+// tolerance and why. Analytic checks of the operator itself are in
+// tests/kernels/viscosity_solve_test.cpp.
+#include "engine/viscosity.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "engine/simulator.h"
+#include "kernels/level_set.h"
+#include "kernels/seed.h"
+
+using namespace decant;
+using namespace decant::engine;
+using kernels::Vec3f;
+
+namespace {
+
+std::vector<Vec3f> seed(const std::function<double(const Eigen::Vector3d&)>& sdf, const Eigen::AlignedBox3d& b,
+                        double h) {
+  return kernels::seed_particles(sdf, b, h);
+}
+
+Eigen::Vector3d v3(const Vec3f& v) { return {v.x, v.y, v.z}; }
+
+double kinetic_energy(const FluidState& s) {
+  double e = 0;
+  for (const Vec3f& v : s.velocity) e += 0.5 * kernels::dot(v, v);
+  return e;
+}
+
+Eigen::Vector3d angular_momentum(const FluidState& s) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const Vec3f& x : s.position) c += v3(x);
+  c /= static_cast<double>(s.position.size());
+  Eigen::Vector3d L = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < s.position.size(); ++i) L += (v3(s.position[i]) - c).cross(v3(s.velocity[i]));
+  return L;
+}
+
+// q-quantile of f over the particles.
+double quantile(const FluidState& s, double q, const std::function<double(const Vec3f&)>& f) {
+  std::vector<double> v;
+  v.reserve(s.position.size());
+  for (const Vec3f& x : s.position) v.push_back(f(x));
+  const std::size_t k = std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())));
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+  return v[k];
+}
+
+}  // namespace
+
+namespace {
+
+// A ball of liquid (radius 0.2 m, ~4k particles at h = 0.04 m) spinning rigidly at
+// 2 rad/s about z in zero gravity and open space. Returns L_z(1 s) / L_z(0).
+double spinning_ball(double mu, double h) {
+  auto model = std::make_shared<FluidModel>();
+  model->voxel_size = h;
+  model->gravity = Eigen::Vector3d::Zero();
+  model->viscosity = mu;
+  const Eigen::Vector3d c(0.0, 0.0, 0.0), w(0, 0, 2.0);
+  const double R = 0.2;
+  auto pos = seed([&](const Eigen::Vector3d& x) { return (x - c).norm() - R; },
+                  Eigen::AlignedBox3d(c - Eigen::Vector3d::Constant(R), c + Eigen::Vector3d::Constant(R)), h);
+  std::vector<Vec3f> vel;
+  for (const Vec3f& x : pos) {
+    const Eigen::Vector3d v = w.cross(v3(x) - c);
+    vel.push_back({static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())});
+  }
+  Simulator sim(model, make_state(*model, std::move(pos), std::move(vel)));
+  const double L0 = angular_momentum(sim.state()).z();
+  for (int i = 0; i < 100; ++i) sim.step();
+  return angular_momentum(sim.state()).z() / L0;
+}
+
+}  // namespace
+
+// Rigid rotation has no viscous stress, so mu = 0.5 Pa s must not brake the spinning
+// ball beyond what the inviscid engine loses (FLIP/PIC transfers: 9% in 1 s at this
+// coarse h = 0.04 m). Bound: the viscous ball keeps >= 95% of the inviscid ball's angular
+// momentum (measured 96.6%; a per-component Laplacian with a free surface, or a wrong
+// strain, brakes the rim's shear layer every step and loses far more).
+TEST(SceneViscosity, RotationIsNotBrakedByViscosity) {
+  const double inviscid = spinning_ball(0.0, 0.04), viscous = spinning_ball(0.5, 0.04);
+  std::printf("rotation, h 0.04: L(1 s)/L(0) inviscid %.4f, mu 0.5 %.4f\n", inviscid, viscous);
+  EXPECT_GE(viscous / inviscid, 0.95);
+}
+
+// The bound: >= 95% of the angular momentum after 1 s at mu = 0.5 Pa s, absolute
+// (FLIP's own loss included), at h = 0.016 m (measured 0.955; 0.946 at h = 0.02, where FLIP alone loses 3.3%). Slow: ~65k particles for 100 steps.
+TEST(SlowViscosity, RigidRotationKeepsAngularMomentum) {
+  const double viscous = spinning_ball(0.5, 0.016);
+  std::printf("rotation, h 0.016: L(1 s)/L(0) mu 0.5 %.4f\n", viscous);
+  EXPECT_GE(viscous, 0.95);
+}
+
+namespace {
+
+// A column [0, 0.2] x [0, 0.2] x [0, 0.4] m collapsing in a box 1.2 x 0.2 x 0.6 m
+// (quasi-2-D: one column of cells in y would be degenerate, 10 are used), h = 0.02 m.
+// Returns the front position (99th percentile of x) after `steps` steps of 0.01 s.
+double column_front(double mu, int steps) {
+  auto model = std::make_shared<FluidModel>();
+  model->voxel_size = 0.02;
+  model->viscosity = mu;
+  model->domain = Eigen::AlignedBox3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1.2, 0.2, 0.6));
+  const Eigen::Vector3d lo(0, 0, 0), hi(0.2, 0.2, 0.4);
+  auto pos = seed([&](const Eigen::Vector3d& x) { return kernels::sdf::box(x, lo, hi); }, Eigen::AlignedBox3d(lo, hi),
+                  model->voxel_size);
+  Simulator sim(model, make_state(*model, std::move(pos)));
+  for (int i = 0; i < steps; ++i) sim.step();
+  return quantile(sim.state(), 0.99, [](const Vec3f& x) { return static_cast<double>(x.x); });
+}
+
+}  // namespace
+
+// A viscous column (mu = 0.5 Pa s) collapses measurably slower than water (mu = 0.001)
+// under the same set-up: after 0.4 s its front has run at least 5% less far (measured
+// 12%: 0.93 m against 1.06 m; 5% is 3 voxels, above the one-voxel jitter of a percentile).
+TEST(SceneViscosity, ViscousColumnCollapsesSlowerThanWater) {
+  const double water = column_front(0.001, 40), viscous = column_front(0.5, 40);
+  std::printf("column front after 0.4 s: water %.3f m, mu 0.5: %.3f m\n", water, viscous);
+  EXPECT_LT(viscous, 0.95 * water);
+}
+
+namespace {
+
+struct Deposit {
+  double spread = 0;  // 90th percentile of the horizontal distance from the stream's axis, m
+};
+
+// A stream (a cylinder of radius 0.05 m and length 0.4 m, falling at 1 m/s from 0.3 m)
+// lands on the floor of a box 0.8 x 0.8 x 0.8 m; h = 0.02 m, ~3k particles, 0.6 s.
+Deposit stream_on_plate(double mu) {
+  auto model = std::make_shared<FluidModel>();
+  model->voxel_size = 0.02;
+  model->viscosity = mu;
+  model->domain = Eigen::AlignedBox3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.8, 0.8, 0.8));
+  const double r = 0.05, z0 = 0.3, z1 = 0.7;
+  auto pos = seed(
+      [&](const Eigen::Vector3d& x) {
+        const double d = std::hypot(x.x() - 0.4, x.y() - 0.4) - r;
+        return std::max(d, std::max(z0 - x.z(), x.z() - z1));
+      },
+      Eigen::AlignedBox3d(Eigen::Vector3d(0.4 - r, 0.4 - r, z0), Eigen::Vector3d(0.4 + r, 0.4 + r, z1)), 0.02);
+  std::vector<Vec3f> vel(pos.size(), Vec3f{0, 0, -1});
+  Simulator sim(model, make_state(*model, std::move(pos), std::move(vel)));
+  for (int i = 0; i < 60; ++i) sim.step();
+  Deposit d;
+  d.spread = quantile(sim.state(), 0.9, [](const Vec3f& x) { return std::hypot(x.x - 0.4, x.y - 0.4); });
+  return d;
+}
+
+}  // namespace
+
+// A viscous stream piles up where it lands; water runs out into a sheet to the walls.
+// After 0.6 s the deposit of a honey-like stream (mu = 5 Pa s) is at most 60% as wide as
+// the water's (measured ~50%: 0.25 m against 0.51 m), and mu = 0.5 lies in between (the
+// stream's Reynolds number there is ~300: it still spreads, if less). Widths are 90th
+// percentiles of the distance from the axis; the margins are several voxels (0.02 m).
+TEST(SceneViscosity, ViscousStreamPilesUpOnAPlate) {
+  const Deposit water = stream_on_plate(0.001), oil = stream_on_plate(0.5), honey = stream_on_plate(5.0);
+  std::printf("stream deposit width: water %.3f m, mu 0.5 %.3f m, mu 5 %.3f m\n", water.spread, oil.spread,
+              honey.spread);
+  EXPECT_LT(honey.spread, 0.6 * water.spread);
+  EXPECT_LT(oil.spread, water.spread - 0.02);
+  EXPECT_LT(honey.spread, oil.spread - 0.02);
+}
+
+// Unconditional stability: mu = 50 Pa s (100x the paper's honey) at the paper's step of
+// 0.01 s, on a swirling cube of liquid in a closed box without gravity (no source of
+// energy): the particles' kinetic energy never grows from one step to the next. Allowance
+// 1e-3 relative per step: FLIP's grid-to-particle update is not an exact projection of
+// the particle velocities (first-order transfer noise), the viscous solve itself is
+// dissipative to its tolerance (kernel test).
+TEST(SceneViscosity, HighViscosityAtLargeStepIsStable) {
+  auto model = std::make_shared<FluidModel>();
+  model->voxel_size = 0.04;
+  model->step_dt = 0.01;
+  model->viscosity = 50.0;
+  model->gravity = Eigen::Vector3d::Zero();
+  model->domain = Eigen::AlignedBox3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.6, 0.6, 0.6));
+  const Eigen::Vector3d lo(0.1, 0.1, 0.1), hi(0.5, 0.5, 0.5);
+  auto pos = seed([&](const Eigen::Vector3d& x) { return kernels::sdf::box(x, lo, hi); }, Eigen::AlignedBox3d(lo, hi),
+                  model->voxel_size);
+  std::vector<Vec3f> vel;
+  for (const Vec3f& x : pos)
+    vel.push_back({2.0f * std::sin(10.0f * x.z), -2.0f * std::sin(10.0f * x.x), 1.0f * std::cos(10.0f * x.y)});
+  Simulator sim(model, make_state(*model, std::move(pos), std::move(vel)));
+  double e = kinetic_energy(sim.state()), worst = 0;
+  const double e0 = e;
+  for (int i = 0; i < 50; ++i) {
+    sim.step();
+    const double e1 = kinetic_energy(sim.state());
+    worst = std::max(worst, e1 / e - 1);
+    EXPECT_LE(e1, e * (1 + 1e-3)) << "step " << i;
+    e = e1;
+  }
+  std::printf("mu 50: kinetic energy %.3g -> %.3g, worst step growth %.2e\n", e0, e, worst);
+  EXPECT_LT(e, 0.5 * e0);  // and it is dissipated, not just kept
+}
