@@ -8,10 +8,12 @@ add_library(decant_io
   render.cpp
   vdb_frames.cpp
   urdf_loader.cpp
+  mesh_loader.cpp
 )
 target_include_directories(decant_io PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_io
   PUBLIC decant_planner nlohmann_json::nlohmann_json
-  PRIVATE decant_warnings urdfdom::urdfdom_model spdlog::spdlog)
+  PRIVATE decant_warnings urdfdom::urdfdom_model spdlog::spdlog
+          tinyobjloader::tinyobjloader_double)
 # Trajectory optimization records as JSON (issue 6).
 target_sources(decant_io PRIVATE solve_record_io.cpp)

@@ -2,6 +2,8 @@
 # Includes no engine, planner or io header.
 add_library(decant_kernels
   finite.cpp
+  triangle_mesh.cpp
+  mesh_level_set.cpp
 )
 target_include_directories(decant_kernels PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_kernels

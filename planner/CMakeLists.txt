@@ -4,6 +4,8 @@ add_library(decant_planner
   trajectory.cpp
   streamline_analysis.cpp
   robot_model.cpp
+  container_shapes.cpp
+  container_analysis.cpp
 )
 target_include_directories(decant_planner PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_planner

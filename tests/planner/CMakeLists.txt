@@ -4,6 +4,7 @@ decant_add_test_executable(decant_planner_tests
     streamline_analysis_test.cpp
     guidance_test.cpp
     robot_model_test.cpp
+    container_analysis_test.cpp
   LIBS decant_planner)
 # Trajectory optimization (issue 6).
 target_sources(decant_planner_tests PRIVATE energies_test.cpp nlopt_adapter_test.cpp optimizer_test.cpp)

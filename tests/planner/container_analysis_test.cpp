@@ -1,0 +1,137 @@
+// Generated containers: the watershed opening and the cavity against the known answers
+// of their parametric shapes (opening centre (0, 0, height), +z; cavity volume from the
+// revolved profile).
+#include "planner/container_analysis.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <iostream>
+
+#include "kernels/error.h"
+#include "planner/container_shapes.h"
+
+using namespace decant;
+using namespace decant::planner;
+
+namespace {
+
+struct Case {
+  const char* shape;
+  double voxel;
+};
+
+}  // namespace
+
+TEST(ContainerShapes, AreWatertightWithConsistentOrientation) {
+  for (const auto& name : shape_names()) {
+    const auto mesh = make_container(default_shape(name));
+    const auto d = kernels::analyse_mesh(mesh);
+    EXPECT_TRUE(d.watertight()) << name << ": " << d.describe();
+    EXPECT_EQ(d.inconsistent_edges, 0u) << name;
+    EXPECT_EQ(d.degenerate_triangles, 0u) << name;
+    EXPECT_EQ(d.components, name == "cup" ? 2u : 1u) << name;  // the handle is its own shell
+    EXPECT_GT(mesh.signed_volume(), 0.0) << name;
+    EXPECT_NEAR(mesh.bounds().max().z(), default_shape(name).height, 1e-12) << name;
+  }
+}
+
+TEST(ContainerShapes, BadParametersNameTheField) {
+  auto p = default_shape("bottle");
+  p.neck_radius = 0.05;
+  try {
+    make_container(p);
+    FAIL() << "no throw";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("neck_radius"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(default_shape("vase"), Error);
+}
+
+// The opening centre within one voxel of (0, 0, height) (the tolerance: the
+// watershed works in whole voxels; the rim plane is placed to half a voxel). The cavity
+// volume within 3 %: the cavity's boundary is sampled on voxel centres with a smoothed
+// Heaviside, an error of about (wall area × voxel / 10) — 1–2 % at these sizes.
+TEST(ContainerAnalysis, GeneratedOpeningsAndCavities) {
+  for (const Case c : {Case{"bottle", 0.0015}, Case{"cup", 0.0015}, Case{"glass", 0.0015},
+                       Case{"bowl", 0.002}}) {
+    const auto p = default_shape(c.shape);
+    ContainerAnalysisOptions opt;
+    opt.voxel_size = c.voxel;
+    opt.name = c.shape;
+    const ContainerGeometry g = analyse_container(make_container(p), opt);
+    const Eigen::Vector3d known(0, 0, p.height);
+    const double err = (g.opening_centre - known).norm();
+    std::cout << c.shape << ": opening centre error " << err * 1e3 << " mm (voxel "
+              << c.voxel * 1e3 << " mm), cavity " << g.cavity_volume * 1e6 << " ml vs "
+              << container_cavity_volume(p) * 1e6 << " ml, opening area " << g.opening_area * 1e4
+              << " cm²\n";
+    EXPECT_LT(err, c.voxel) << c.shape;
+    EXPECT_LT((g.opening_frame.linear().col(2) - Eigen::Vector3d::UnitZ()).norm(), 1e-12);
+    EXPECT_LT((g.opening_frame.translation() - g.opening_centre).norm(), 1e-15);
+    EXPECT_NEAR(g.cavity_volume, container_cavity_volume(p), 0.03 * container_cavity_volume(p))
+        << c.shape;
+    EXPECT_FALSE(g.shell);
+    // The cavity level set: negative at the cavity's centre, positive in the wall, above
+    // the rim and outside.
+    auto acc = g.cavity->getConstAccessor();
+    auto at = [&](double x, double y, double z) {
+      return acc.getValue(openvdb::Coord::round(g.cavity->worldToIndex(openvdb::Vec3d(x, y, z))));
+    };
+    EXPECT_LT(at(0, 0, 0.5 * (p.bottom + p.height)), 0.0f) << c.shape;
+    EXPECT_GT(at(0, 0, p.height + 0.01), 0.0f) << c.shape;
+    EXPECT_GT(at(p.radius + 0.01, 0, 0.5 * p.height), 0.0f) << c.shape;
+    EXPECT_GT(at(0, 0, 0.5 * p.bottom), 0.0f) << c.shape;  // in the base
+  }
+}
+
+// The bottle's opening is its neck: area π r_neck² within 15 % (a disc of 6.7 voxels
+// radius has a staircase boundary: ±1/r ≈ 15 % at worst).
+TEST(ContainerAnalysis, BottleOpeningIsTheNeck) {
+  const auto p = default_shape("bottle");
+  ContainerAnalysisOptions opt;
+  opt.voxel_size = 0.0015;
+  const auto g = analyse_container(make_container(p), opt);
+  EXPECT_NEAR(g.opening_area, M_PI * p.neck_radius * p.neck_radius,
+              0.15 * M_PI * p.neck_radius * p.neck_radius);
+}
+
+// Fill helpers: half the volume below fill_height(0.5), within 2 % (voxel layers); the
+// fill region's volume agrees with cavity_volume_below.
+TEST(ContainerAnalysis, FillHeightAndRegion) {
+  const auto p = default_shape("glass");
+  ContainerAnalysisOptions opt;
+  opt.voxel_size = 0.002;
+  const auto g = analyse_container(make_container(p), opt);
+  const double h = fill_height(g, 0.5);
+  EXPECT_GT(h, p.bottom);
+  EXPECT_LT(h, p.height);
+  EXPECT_NEAR(cavity_volume_below(g, h), 0.5 * g.cavity_volume, 0.02 * g.cavity_volume);
+  const auto region = fill_region(g, h);
+  auto acc = region->getConstAccessor();
+  auto at = [&](double z) {
+    return acc.getValue(openvdb::Coord::round(region->worldToIndex(openvdb::Vec3d(0, 0, z))));
+  };
+  EXPECT_LT(at(0.5 * (p.bottom + h)), 0.0f);
+  EXPECT_GT(at(h + 0.01), 0.0f);
+  EXPECT_THROW(fill_height(g, 1.5), Error);
+}
+
+// A closed hollow box has a cavity nothing drains into: no opening, and the error says so.
+TEST(ContainerAnalysis, ClosedContainerHasNoOpening) {
+  kernels::TriangleMesh outer = kernels::box_mesh({0.1, 0.1, 0.1});
+  kernels::TriangleMesh inner = kernels::box_mesh({0.08, 0.08, 0.08});
+  inner.flip();
+  outer.append(inner);
+  ContainerAnalysisOptions opt;
+  opt.voxel_size = 0.002;
+  opt.name = "closed_box";
+  try {
+    analyse_container(outer, opt);
+    FAIL() << "no throw";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("closed_box"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("no opening"), std::string::npos) << msg;
+  }
+}
