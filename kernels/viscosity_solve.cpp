@@ -503,4 +503,31 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
   return res;
 }
 
+void cell_viscosity_from_particles(const SparseTopology& topo, const ParticleBins& bins,
+                                   std::span<const float> mu_particle, float mu_default, std::vector<float>& mu_cell,
+                                   bool threaded) {
+  const std::size_t nb = topo.num_blocks(), nc = topo.num_cells();
+  DECANT_CHECK(bins.cell_start.size() == nc + 1, "cell_viscosity_from_particles: bins hold ", bins.cell_start.size(),
+               " offsets, expected ", nc + 1, " (bin_particles on this topology)");
+  DECANT_CHECK(mu_particle.size() == bins.order.size(), "cell_viscosity_from_particles: expected ", bins.order.size(),
+               " particle viscosities, got ", mu_particle.size());
+  mu_cell.resize(nc);
+  for_range(nb, 2, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t b = b0; b < b1; ++b)
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const Int3 lc = local_coord(l);
+        double sum = 0;
+        std::size_t n = 0;
+        for (int d = 0; d < 27; ++d) {
+          const long c = offset_cell(topo, b, lc, d / 9 - 1, (d / 3) % 3 - 1, d % 3 - 1);
+          if (c < 0) continue;
+          for (uint32_t s = bins.cell_start[static_cast<std::size_t>(c)]; s < bins.cell_start[static_cast<std::size_t>(c) + 1]; ++s)
+            sum += mu_particle[bins.order[s]];
+          n += bins.cell_start[static_cast<std::size_t>(c) + 1] - bins.cell_start[static_cast<std::size_t>(c)];
+        }
+        mu_cell[b * kNc + static_cast<std::size_t>(l)] = n > 0 ? static_cast<float>(sum / static_cast<double>(n)) : mu_default;
+      }
+  });
+}
+
 }  // namespace decant::kernels

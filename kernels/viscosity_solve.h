@@ -148,4 +148,12 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
                                 const ViscosityOptions& options, ViscositySystem& ws,
                                 bool threaded = true);
 
+// Per-particle viscosity to cells (for a liquid whose mu varies per particle): each cell
+// takes the mean mu of the particles binned in its 27-neighbourhood (`bins` from
+// bin_particles, mu_particle indexed like the particles), `mu_default` where there are
+// none. Gather-only: deterministic. Feed the result to ViscosityParams::viscosity_cell.
+void cell_viscosity_from_particles(const SparseTopology& topo, const ParticleBins& bins,
+                                   std::span<const float> mu_particle, float mu_default,
+                                   std::vector<float>& mu_cell, bool threaded = true);
+
 }  // namespace decant::kernels

@@ -381,3 +381,31 @@ TEST(ViscositySolve, SolveConservesLinearAndAngularMomentum) {
   scale *= w.norm() * 0.23;
   for (int k = 0; k < 6; ++k) EXPECT_NEAR(m1[static_cast<std::size_t>(k)], m0[static_cast<std::size_t>(k)], 1e-8 * scale) << k;
 }
+
+// Per-particle viscosity reaches the cells as the mean over each cell's 27-neighbourhood:
+// a liquid that is honey (mu 5) for x < 0 and water (1e-3) for x >= 0 gives 5 deep on
+// one side, 1e-3 on the other, the default where no particle is near, and a value in
+// between at the interface (exact means of float inputs: tolerance 1e-6 relative).
+TEST(ViscositySolve, ParticleViscosityToCells) {
+  const double h = 0.1;
+  std::vector<Vec3f> pos, vel;
+  for (int i = -4; i < 4; ++i)
+    for (int j = 0; j < 2; ++j)
+      for (int k = 0; k < 2; ++k) pos.push_back({static_cast<float>((i + 0.5) * h), static_cast<float>((j + 0.5) * h), static_cast<float>((k + 0.5) * h)});
+  vel.assign(pos.size(), Vec3f{});
+  std::vector<Int3> cells;
+  particle_cells(h, pos, cells);
+  SparseTopology topo;
+  topo.rebuild(cells, 2);
+  ParticleBins bins;
+  bin_particles(topo, h, pos, vel, bins);
+  std::vector<float> mu_p;
+  for (const Vec3f& x : pos) mu_p.push_back(x.x < 0 ? 5.0f : 1e-3f);
+  std::vector<float> mu;
+  cell_viscosity_from_particles(topo, bins, mu_p, 0.25f, mu);
+  auto at = [&](int i, int j, int k) { return mu[static_cast<std::size_t>(topo.cell_index({i, j, k}, -1))]; };
+  EXPECT_NEAR(at(-3, 0, 0), 5.0f, 5e-6);
+  EXPECT_NEAR(at(2, 1, 1), 1e-3f, 1e-9);
+  EXPECT_EQ(at(0, 5, 0), 0.25f);  // no particle within one cell
+  EXPECT_NEAR(at(0, 0, 0), (5.0 * 4 + 1e-3 * 8) / 12, 1e-5);  // 4 honey, 8 water neighbours
+}
