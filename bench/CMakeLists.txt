@@ -2,6 +2,9 @@
 #   build/bench/decant_kernels_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only
 add_executable(decant_kernels_bench kernels_bench.cpp)
 target_link_libraries(decant_kernels_bench PRIVATE decant_kernels benchmark::benchmark decant_warnings)
+# The liquid engine: one benchmark per kernel on the reference dam break (issue 3).
+add_executable(decant_engine_bench engine_bench.cpp)
+target_link_libraries(decant_engine_bench PRIVATE decant_engine benchmark::benchmark decant_warnings)
 # The planner: energies, constraint families and the two-pass initialization (issue 6).
 add_executable(decant_planner_bench planner_bench.cpp)
 target_link_libraries(decant_planner_bench PRIVATE decant_io decant_planner benchmark::benchmark decant_warnings)

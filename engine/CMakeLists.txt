@@ -3,6 +3,9 @@
 configure_file(version.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/version.cpp @ONLY)
 add_library(decant_engine
   ${CMAKE_CURRENT_BINARY_DIR}/version.cpp
+  scenes.cpp
+  simulator.cpp
+  viscosity.cpp
 )
 target_include_directories(decant_engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_engine

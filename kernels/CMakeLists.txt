@@ -4,6 +4,12 @@ add_library(decant_kernels
   finite.cpp
   triangle_mesh.cpp
   mesh_level_set.cpp
+  level_set.cpp
+  pressure.cpp
+  seed.cpp
+  solids.cpp
+  sparse_grid.cpp
+  transfer.cpp
 )
 target_include_directories(decant_kernels PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_kernels

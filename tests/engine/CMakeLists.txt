@@ -1,4 +1,6 @@
 decant_add_test_executable(decant_engine_tests
   SOURCES
     version_test.cpp
+    simulator_test.cpp
+    moving_solids_test.cpp
   LIBS decant_engine)

@@ -2,4 +2,7 @@ decant_add_test_executable(decant_kernels_tests
   SOURCES
     finite_test.cpp
     mesh_level_set_test.cpp
+    pressure_test.cpp
+    solids_test.cpp
+    transfer_test.cpp
   LIBS decant_kernels)

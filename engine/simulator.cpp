@@ -1,0 +1,416 @@
+#include "engine/simulator.h"
+
+#include <spdlog/spdlog.h>
+#include <tbb/flow_graph.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+
+#include "engine/viscosity.h"
+#include "kernels/error.h"
+#include "kernels/finite.h"
+
+namespace decant::engine {
+
+using kernels::Vec3f;
+namespace flow = tbb::flow;
+
+const char* node_name(Node n) {
+  switch (n) {
+    case Node::kTopology: return "topology";
+    case Node::kSolidFractions: return "solid fractions";
+    case Node::kParticlesToGrid: return "particles to grid";
+    case Node::kLiquidLevelSet: return "liquid level set";
+    case Node::kGravity: return "gravity";
+    case Node::kViscosity: return "viscosity";
+    case Node::kPressure: return "pressure";
+    case Node::kExtrapolate: return "extrapolate";
+    case Node::kGridToParticles: return "grid to particles";
+    case Node::kAdvect: return "advect";
+    case Node::kPushOut: return "push out";
+    case Node::kFrame: return "frame";
+    case Node::kCount: break;
+  }
+  return "?";
+}
+
+void FluidModel::validate() const {
+  DECANT_CHECK(voxel_size > 0, "FluidModel: voxel_size must be > 0 m, got ", voxel_size);
+  DECANT_CHECK(step_dt > 0, "FluidModel: step_dt must be > 0 s, got ", step_dt);
+  DECANT_CHECK(cfl > 0, "FluidModel: cfl must be > 0 voxels, got ", cfl);
+  DECANT_CHECK(max_substeps >= 1, "FluidModel: max_substeps must be >= 1, got ", max_substeps);
+  DECANT_CHECK(density > 0, "FluidModel: density must be > 0 kg/m^3, got ", density);
+  DECANT_CHECK(viscosity >= 0, "FluidModel: viscosity must be >= 0 Pa s, got ", viscosity);
+  DECANT_CHECK(flip_ratio >= 0 && flip_ratio <= 1, "FluidModel: flip_ratio must be in [0,1], got ", flip_ratio);
+  DECANT_CHECK(particle_radius > 0.5 && particle_radius < 2, "FluidModel: particle_radius must be in (0.5, 2) voxels, got ",
+               particle_radius);
+  DECANT_CHECK(extrapolation_layers >= 1, "FluidModel: extrapolation_layers must be >= 1, got ", extrapolation_layers);
+  DECANT_CHECK(pressure_tolerance > 0 && pressure_tolerance < 1, "FluidModel: pressure_tolerance must be in (0,1), got ",
+               pressure_tolerance);
+  DECANT_CHECK(pressure_max_iterations >= 1, "FluidModel: pressure_max_iterations must be >= 1");
+  DECANT_CHECK(max_frame_lag >= 0, "FluidModel: max_frame_lag must be >= 0, got ", max_frame_lag);
+  if (domain) DECANT_CHECK(!domain->isEmpty(), "FluidModel: the domain box is empty");
+  for (std::size_t k = 0; k < solids.size(); ++k) {
+    DECANT_CHECK(solids[k].level_set != nullptr, "FluidModel: solid ", k, " (", solids[k].name, ") has no level set");
+    DECANT_CHECK(!solids[k].poses.empty(), "FluidModel: solid ", k, " (", solids[k].name, ") has no pose");
+  }
+}
+
+std::size_t FluidState::memory_bytes() const {
+  auto faces = [](const kernels::FaceArrays& f) {
+    return (f[0].capacity() + f[1].capacity() + f[2].capacity()) * sizeof(float);
+  };
+  return (position.capacity() + velocity.capacity() + grid_velocity.capacity() + previous_position.capacity()) *
+             sizeof(Vec3f) +
+         id.capacity() * 4 + topology.memory_bytes() + bins.memory_bytes() + faces(fraction) + faces(u_solid) +
+         faces(u) + faces(u_old) + faces(weight) + phi.capacity() * 4 + pressure.capacity() * 4 +
+         valid[0].capacity() + valid[1].capacity() + valid[2].capacity() + pressure_ws.memory_bytes();
+}
+
+FluidState make_state(const FluidModel& model, std::vector<Vec3f> positions, std::vector<Vec3f> velocities) {
+  model.validate();
+  FluidState s;
+  if (velocities.empty()) velocities.assign(positions.size(), Vec3f{});
+  DECANT_CHECK(velocities.size() == positions.size(), "make_state: expected ", positions.size(),
+               " velocities, got ", velocities.size());
+  s.position = std::move(positions);
+  s.velocity = std::move(velocities);
+  s.id.resize(s.position.size());
+  for (std::size_t i = 0; i < s.id.size(); ++i) s.id[i] = static_cast<uint32_t>(i);
+  s.grid_velocity.assign(s.position.size(), Vec3f{});
+  for (const SolidModel& sm : model.solids) s.solid_pose.push_back(sm.poses.front());
+  return s;
+}
+
+double liquid_volume(const FluidModel& model, const FluidState& state) {
+  return kernels::liquid_volume(state.topology, model.voxel_size, state.phi);
+}
+
+// ------------------------------------------------------------------------------------------
+struct Simulator::Graph {
+  flow::graph steps;  // the substep graph and the frame node
+  flow::graph sinks;  // frame consumers (a second graph so that waiting for a step
+                      // never waits for the consumers)
+  std::vector<std::unique_ptr<flow::continue_node<flow::continue_msg>>> nodes;
+  std::unique_ptr<flow::continue_node<flow::continue_msg>> frame;
+  std::unique_ptr<flow::broadcast_node<std::shared_ptr<const Frame>>> frame_out;
+  std::vector<std::unique_ptr<flow::function_node<std::shared_ptr<const Frame>>>> sink_nodes;
+  std::vector<std::unique_ptr<std::atomic<int>>> pending;
+  std::mutex error_mutex;
+  std::exception_ptr sink_error;
+
+  // The substep being run (set by run_substep before the graph is started).
+  double dt = 0;
+  int substep = 0;
+  kernels::SolidSet solids;
+  StepStats* stats = nullptr;
+};
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+template <class T>
+void check_finite(std::span<const T> v, const char* what, Node node, const StepStats& st, int substep,
+                  bool threaded) {
+  const std::size_t bad = kernels::count_non_finite(v, threaded);
+  if (bad > 0)
+    fail("liquid simulation: step ", st.step, " substep ", substep + 1, ", kernel '", node_name(node), "': ", bad,
+         " non-finite value(s) in ", what);
+}
+std::span<const float> floats(const std::vector<Vec3f>& v) {
+  return {reinterpret_cast<const float*>(v.data()), v.size() * 3};
+}
+
+}  // namespace
+
+Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
+    : model_(std::move(model)), state_(std::move(state)), graph_(std::make_unique<Graph>()) {
+  DECANT_CHECK(model_ != nullptr, "Simulator: expected a model, got null");
+  model_->validate();
+  const FluidModel& m = *model_;
+  DECANT_CHECK(state_.velocity.size() == state_.position.size() && state_.id.size() == state_.position.size(),
+               "Simulator: particle arrays differ in size: ", state_.position.size(), " positions, ",
+               state_.velocity.size(), " velocities, ", state_.id.size(), " ids");
+  check_finite(floats(state_.position), "initial positions", Node::kTopology, state_.stats, 0, true);
+  if (state_.solid_pose.size() != m.solids.size()) {
+    state_.solid_pose.clear();
+    for (const SolidModel& sm : m.solids) state_.solid_pose.push_back(sm.poses.front());
+  }
+  state_.grid_velocity.resize(state_.position.size());
+  next_pose_.assign(m.solids.size(), std::nullopt);
+
+  Graph& G = *graph_;
+  FluidState& S = state_;
+  const bool thr = m.threaded;
+  const double h = m.voxel_size;
+  // Every node: time it, run the kernel, check what it wrote.
+  auto make = [&](Node node, std::function<void()> body) {
+    const int k = static_cast<int>(node);
+    G.nodes.push_back(std::make_unique<flow::continue_node<flow::continue_msg>>(
+        G.steps, [this, k, body = std::move(body)](const flow::continue_msg&) {
+          const auto t0 = Clock::now();
+          body();
+          graph_->stats->node_seconds[static_cast<std::size_t>(k)] +=
+              std::chrono::duration<double>(Clock::now() - t0).count();
+        }));
+    return G.nodes.back().get();
+  };
+  auto faces_finite = [this, thr](const kernels::FaceArrays& f, const char* what, Node node) {
+    for (int a = 0; a < 3; ++a)
+      check_finite(std::span<const float>(f[static_cast<std::size_t>(a)]), what, node, *graph_->stats,
+                   graph_->substep, thr);
+  };
+
+  auto* topology = make(Node::kTopology, [&S, &m, h, thr] {
+    std::vector<kernels::Int3> cells;
+    kernels::particle_cells(h, S.position, cells, thr);
+    // Dilation: the trilinear stencil (1) plus the extrapolation band.
+    S.topology.rebuild(cells, 1 + m.extrapolation_layers, thr);
+    kernels::bin_particles(S.topology, h, S.position, S.velocity, S.bins, thr);
+  });
+  auto* fractions = make(Node::kSolidFractions, [this, &S, h, thr, faces_finite] {
+    kernels::solid_face_fractions(S.topology, h, graph_->solids, S.fraction, S.u_solid, thr);
+    faces_finite(S.fraction, "solid face fractions", Node::kSolidFractions);
+    faces_finite(S.u_solid, "solid face velocities", Node::kSolidFractions);
+  });
+  auto* p2g = make(Node::kParticlesToGrid, [&S, h, thr, faces_finite] {
+    kernels::particles_to_grid(S.topology, h, S.bins, S.u, S.weight, thr);
+    faces_finite(S.u, "face velocities", Node::kParticlesToGrid);
+    // Faces of liquid cells can lie beyond every particle's stencil (the level set
+    // radius exceeds half a voxel): give them their neighbours' transferred velocity
+    // (two layers) so that the pressure does not see spurious zeros.
+    for (std::size_t a = 0; a < 3; ++a) {
+      S.valid[a].resize(S.u[a].size());
+      for (std::size_t i = 0; i < S.u[a].size(); ++i) S.valid[a][i] = S.weight[a][i] > 0 ? 1 : 0;
+    }
+    kernels::extrapolate_velocity(S.topology, S.u, S.valid, 2, thr);
+    S.u_old = S.u;
+  });
+  auto* level_set = make(Node::kLiquidLevelSet, [this, &S, &m, h, thr] {
+    kernels::liquid_level_set(S.topology, h, S.bins, m.particle_radius * h, S.phi, thr);
+    check_finite(std::span<const float>(S.phi), "liquid level set", Node::kLiquidLevelSet, *graph_->stats,
+                 graph_->substep, thr);
+  });
+  auto* gravity = make(Node::kGravity, [this, &S, &m, thr] {
+    const double dt = graph_->dt;
+    for (std::size_t a = 0; a < 3; ++a) {
+      const float dv = static_cast<float>(m.gravity[static_cast<Eigen::Index>(a)] * dt);
+      if (dv == 0.0f) continue;
+      auto& u = S.u[a];
+      auto add = [&](std::size_t b, std::size_t e) {
+        for (std::size_t i = b; i < e; ++i) u[i] += dv;
+      };
+      if (thr)
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, u.size(), 1 << 15),
+                          [&](const tbb::blocked_range<std::size_t>& r) { add(r.begin(), r.end()); });
+      else
+        add(0, u.size());
+    }
+  });
+  auto* viscosity = make(Node::kViscosity, [this, &S, &m, faces_finite] {
+    apply_viscosity(m, S, graph_->dt);
+    faces_finite(S.u, "face velocities", Node::kViscosity);
+  });
+  auto* pressure = make(Node::kPressure, [this, &S, &m, thr, faces_finite] {
+    kernels::PressureOptions opt;
+    opt.tolerance = m.pressure_tolerance;
+    opt.max_iterations = m.pressure_max_iterations;
+    opt.preconditioner = m.preconditioner;
+    const kernels::PressureResult r =
+        kernels::project(S.topology, S.phi, S.fraction, S.u_solid, S.u, S.pressure, S.valid, opt, S.pressure_ws, thr);
+    StepStats& st = *graph_->stats;
+    st.pressure_iterations = std::max(st.pressure_iterations, r.iterations);
+    st.pressure_residual = std::max(st.pressure_residual, r.residual);
+    st.liquid_cells = std::max(st.liquid_cells, r.unknowns);
+    st.multigrid_levels = std::max(st.multigrid_levels, r.levels);
+    faces_finite(S.u, "face velocities", Node::kPressure);
+    if (r.unknowns > 0 && !(r.residual <= m.pressure_tolerance))
+      spdlog::debug("pressure: step {} substep {}: residual {:.3g} after {} iterations (tolerance {:.1e})", st.step,
+                    graph_->substep + 1, r.residual, r.iterations, m.pressure_tolerance);
+  });
+  auto* extrapolate = make(Node::kExtrapolate, [&S, &m, thr] {
+    kernels::extrapolate_velocity(S.topology, S.u, S.valid, m.extrapolation_layers, thr);
+  });
+  auto* g2p = make(Node::kGridToParticles, [this, &S, &m, h, thr] {
+    kernels::grid_to_particles(S.topology, h, S.bins, S.u, S.u_old, static_cast<float>(m.flip_ratio), S.position,
+                               S.velocity, S.grid_velocity, thr);
+    check_finite(floats(S.velocity), "particle velocities", Node::kGridToParticles, *graph_->stats, graph_->substep,
+                 thr);
+  });
+  auto* advect = make(Node::kAdvect, [this, &S, h, thr] {
+    S.previous_position = S.position;
+    kernels::advect_rk2(S.topology, h, S.u, S.u_old, graph_->dt, S.bins, S.grid_velocity, S.position, thr);
+    check_finite(floats(S.position), "particle positions", Node::kAdvect, *graph_->stats, graph_->substep, thr);
+  });
+  auto* push = make(Node::kPushOut, [this, &S, &m, h, thr] {
+    graph_->stats->stuck_particles +=
+        kernels::push_out_of_solids(graph_->solids, m.push_out_margin * h, S.position, S.velocity, thr,
+                                    S.previous_position, 0.25 * h);
+    check_finite(floats(S.position), "particle positions", Node::kPushOut, *graph_->stats, graph_->substep, thr);
+  });
+
+  flow::make_edge(*topology, *fractions);
+  flow::make_edge(*topology, *p2g);
+  flow::make_edge(*topology, *level_set);
+  flow::make_edge(*fractions, *gravity);
+  flow::make_edge(*p2g, *gravity);
+  flow::make_edge(*level_set, *gravity);
+  flow::make_edge(*gravity, *viscosity);
+  flow::make_edge(*viscosity, *pressure);
+  flow::make_edge(*pressure, *extrapolate);
+  flow::make_edge(*extrapolate, *g2p);
+  flow::make_edge(*g2p, *advect);
+  flow::make_edge(*advect, *push);
+
+  G.frame_out = std::make_unique<flow::broadcast_node<std::shared_ptr<const Frame>>>(G.sinks);
+  G.frame = std::make_unique<flow::continue_node<flow::continue_msg>>(G.steps, [this](const flow::continue_msg&) {
+    const auto t0 = Clock::now();
+    auto f = std::make_shared<Frame>();
+    f->step = state_.step - 1;
+    f->time = state_.time;
+    f->position = state_.position;
+    f->velocity = state_.velocity;
+    f->id = state_.id;
+    f->solid_pose = state_.solid_pose;
+    f->stats = state_.stats;
+    for (auto& p : graph_->pending) ++*p;
+    graph_->frame_out->try_put(std::move(f));
+    state_.stats.node_seconds[static_cast<std::size_t>(Node::kFrame)] +=
+        std::chrono::duration<double>(Clock::now() - t0).count();
+  });
+}
+
+Simulator::~Simulator() {
+  try {
+    graph_->steps.wait_for_all();
+    graph_->sinks.wait_for_all();
+  } catch (...) {
+  }
+}
+
+void Simulator::add_frame_sink(FrameSink sink) {
+  Graph& G = *graph_;
+  G.pending.push_back(std::make_unique<std::atomic<int>>(0));
+  std::atomic<int>* pending = G.pending.back().get();
+  G.sink_nodes.push_back(std::make_unique<flow::function_node<std::shared_ptr<const Frame>>>(
+      G.sinks, flow::serial, [this, pending, sink = std::move(sink)](const std::shared_ptr<const Frame>& f) {
+        try {
+          sink(*f);
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(graph_->error_mutex);
+          if (!graph_->sink_error) graph_->sink_error = std::current_exception();
+        }
+        --*pending;
+        return flow::continue_msg();
+      }));
+  flow::make_edge(*G.frame_out, *G.sink_nodes.back());
+}
+
+void Simulator::set_solid_pose(std::size_t k, const kernels::Pose& pose) {
+  DECANT_CHECK(k < model_->solids.size(), "Simulator::set_solid_pose: solid ", k, " does not exist (the model has ",
+               model_->solids.size(), ")");
+  next_pose_[k] = pose;
+}
+
+void Simulator::flush() {
+  graph_->sinks.wait_for_all();
+  std::exception_ptr e;
+  {
+    std::lock_guard<std::mutex> lock(graph_->error_mutex);
+    std::swap(e, graph_->sink_error);
+  }
+  if (e) std::rethrow_exception(e);
+}
+
+void Simulator::run_substep(double dt, double s_end, const std::vector<kernels::RigidMotion>& motions) {
+  Graph& G = *graph_;
+  G.dt = dt;
+  G.solids.walls.enabled = model_->domain.has_value();
+  if (model_->domain) {
+    G.solids.walls.lo = model_->domain->min();
+    G.solids.walls.hi = model_->domain->max();
+  }
+  G.solids.solids.clear();
+  for (std::size_t k = 0; k < motions.size(); ++k)
+    G.solids.solids.push_back(kernels::SolidInstance::make(*model_->solids[k].level_set, motions[k], s_end));
+  G.nodes.front()->try_put(flow::continue_msg());
+  G.steps.wait_for_all();  // rethrows a node's exception
+  G.stats->active_voxels = std::max(G.stats->active_voxels, state_.topology.active_voxels());
+}
+
+const StepStats& Simulator::step() {
+  const FluidModel& m = *model_;
+  Graph& G = *graph_;
+  // Bounded lag: wait for the sinks only when one is more than max_frame_lag behind.
+  bool behind = false;
+  for (auto& p : G.pending) behind = behind || p->load() > m.max_frame_lag;
+  if (behind) flush();
+
+  const auto t0 = Clock::now();
+  StepStats st;
+  st.step = state_.step;
+  G.stats = &st;
+  std::vector<kernels::RigidMotion> motions(m.solids.size());
+  for (std::size_t k = 0; k < m.solids.size(); ++k) {
+    const auto& poses = m.solids[k].poses;
+    motions[k].begin = state_.solid_pose[k];
+    motions[k].end = next_pose_[k] ? *next_pose_[k]
+                                   : poses[std::min(poses.size() - 1, static_cast<std::size_t>(state_.step) + 1)];
+    motions[k].dt = m.step_dt;
+  }
+  const double h = m.voxel_size, T = m.step_dt;
+  double t = 0;
+  st.min_substep_dt = T;
+  while (t < T * (1 - 1e-12)) {
+    // CFL: the fastest particle moves at most model.cfl voxels per substep (the max of
+    // floats is exact, so the split does not depend on the thread count).
+    const std::size_t n = state_.velocity.size();
+    const float vmax2 = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, n, 4096), 0.0f,
+        [&](const tbb::blocked_range<std::size_t>& r, float acc) {
+          for (std::size_t i = r.begin(); i < r.end(); ++i) acc = std::max(acc, kernels::dot(state_.velocity[i], state_.velocity[i]));
+          return acc;
+        },
+        [](float a, float b) { return std::max(a, b); });
+    const double vmax = std::sqrt(static_cast<double>(vmax2));
+    st.max_speed = vmax;
+    // Largest dt with (vmax + |g| dt) dt <= cfl h: gravity's gain within the substep counts.
+    const double g = m.gravity.norm(), d = m.cfl * h;
+    const double limit = (vmax > 0 || g > 0) ? 2 * d / (vmax + std::sqrt(vmax * vmax + 4 * g * d)) : T;
+    double dt = T - t;
+    if (limit < dt) dt = (t + 2 * limit >= T) ? 0.5 * (T - t) : limit;
+    DECANT_CHECK(st.substeps < m.max_substeps, "liquid simulation: step ", st.step, " needs more than ",
+                 m.max_substeps, " substeps (max particle speed ", vmax, " m/s at CFL ", m.cfl, ")");
+    G.substep = st.substeps;
+    run_substep(dt, (t + dt) / T, motions);
+    st.min_substep_dt = std::min(st.min_substep_dt, dt);
+    ++st.substeps;
+    t += dt;
+  }
+  for (std::size_t k = 0; k < m.solids.size(); ++k) {
+    state_.solid_pose[k] = motions[k].end;
+    next_pose_[k].reset();
+  }
+  ++state_.step;
+  state_.time += T;
+  st.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  state_.stats = st;
+  G.stats = &state_.stats;
+  G.frame->try_put(flow::continue_msg());
+  G.steps.wait_for_all();
+  state_.history.push_back(state_.stats);
+  return state_.stats;
+}
+
+void Simulator::run(int steps) {
+  for (int i = 0; i < steps; ++i) step();
+}
+
+}  // namespace decant::engine

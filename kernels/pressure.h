@@ -1,0 +1,87 @@
+// @file pressure.h
+// @brief Pressure projection: the variational pressure of Batty, Bertails & Bridson 2007
+// (face fractions weight the fluxes, the solid's velocity enters through the closed part
+// of each face) with a ghost-fluid free surface (Gibou et al. 2002; Enright et al. 2003)
+// from the liquid level set, solved by conjugate gradients preconditioned with an
+// aggregation multigrid V-cycle (parallel red-black Gauss-Seidel smoothing).
+//
+// Unknowns are the cells with phi < 0. The solved quantity is q = p dt / (rho h) (a
+// velocity), so that for the face between cells L (lower) and U (upper) along an axis
+// u_f <- u_f - (q_U - q_L). The system per liquid cell c is
+//   sum_faces w_f (q_c - q_n) = -sum_faces s_f (w_f u_f + (1 - w_f) u_solid,f)
+// (s_f = +1 on the upper face, -1 on the lower one), and for an air neighbour the ghost
+// value q_n = q_c (theta - 1) / theta with theta = phi_c / (phi_c - phi_n) >= theta_min.
+//
+// Determinism: row order is block order then voxel order; every dot product sums
+// fixed-size chunks in a fixed order; smoothing is red-black (each colour reads only the
+// other): the result does not depend on the thread count.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "kernels/sparse_grid.h"
+#include "kernels/transfer.h"
+
+namespace decant::kernels {
+
+enum class Preconditioner { kMultigrid, kJacobi };
+
+struct PressureOptions {
+  double tolerance = 1e-5;       // relative residual |r|_2 / |b|_2
+  int max_iterations = 1000;
+  Preconditioner preconditioner = Preconditioner::kMultigrid;
+  double theta_min = 0.01;       // ghost-fluid interface fraction floor
+  double coarse_scale = 1.6;     // scaling of the aggregation coarse correction (< 2)
+};
+
+struct PressureResult {
+  int iterations = 0;
+  double residual = 0;           // final relative residual
+  std::size_t unknowns = 0;
+  int levels = 0;                // multigrid levels used
+};
+
+using FaceFlags = std::array<std::vector<uint8_t>, 3>;
+
+// Reusable buffers (allocated on first use, kept between steps).
+struct PressureWorkspace {
+  struct Level {
+    std::size_t n = 0;
+    std::vector<double> diag, off;  // off: 6 per row (-x,+x,-y,+y,-z,+z)
+    std::vector<int32_t> nbr;       // 6 per row, -1: none
+    std::vector<Int3> coord;
+    std::vector<uint8_t> color;
+    std::vector<int32_t> red, black;
+    std::vector<int32_t> parent;                   // row of the next coarser level
+    std::vector<int32_t> child_start, children;    // rows of the next finer level
+    std::vector<double> x, b, r;
+  };
+  std::vector<Level> levels;        // levels[0]: the pressure matrix; then coarser ones
+  std::vector<int32_t> row_of_cell;  // cell -> row of levels[0], -1 outside the liquid
+  std::size_t memory_bytes() const;
+};
+
+// Projects u (in place) to be divergence-free on the liquid cells. Writes q for every
+// cell (0 outside the liquid) into `pressure` and marks in `valid` the faces whose
+// velocity the projection determined (fraction > 0, next to a liquid cell).
+PressureResult project(const SparseTopology& topo, const std::vector<float>& phi,
+                       const FaceArrays& fraction, const FaceArrays& u_solid, FaceArrays& u,
+                       std::vector<float>& pressure, FaceFlags& valid,
+                       const PressureOptions& options, PressureWorkspace& ws,
+                       bool threaded = true);
+
+// Extrapolates u from valid faces into the others, `layers` times: each invalid face
+// with valid face neighbours (same component, 6-neighbourhood) takes their mean and
+// becomes valid. Gather-only (reads the previous layer's flags): deterministic.
+void extrapolate_velocity(const SparseTopology& topo, FaceArrays& u, FaceFlags& valid, int layers,
+                          bool threaded = true);
+
+// The divergence sum_faces s_f (w_f u_f + (1 - w_f) u_solid,f) of every liquid cell
+// (phi < 0), in velocity units (times h^2 / h^3 = 1/h for 1/s). For tests and stats.
+std::vector<double> liquid_divergence(const SparseTopology& topo, const std::vector<float>& phi,
+                                      const FaceArrays& fraction, const FaceArrays& u_solid,
+                                      const FaceArrays& u);
+
+}  // namespace decant::kernels

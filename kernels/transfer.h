@@ -1,0 +1,71 @@
+// @file transfer.h
+// @brief Particle <-> MAC grid transfers on the block-sparse topology (Zhu & Bridson 2005,
+// "Animating sand as a fluid": FLIP/PIC), RK2 advection, and the liquid level set from
+// the particles.
+//
+// All transfers are gathers: each block reads the particles binned in its cells and its
+// neighbours' (ParticleBins, sorted by cell), and each particle reads the grid. No
+// atomics and no order-dependent sums, so results are bitwise identical for any thread
+// count.
+//
+// Why hand-written: OpenVDB's generic point tools were measured too slow for the per-step
+// path on this machine (points::rasterizeTrilinear 21-30 ms and tools::ParticlesToLevelSet
+// 135 ms for 105k particles); these leaf-local gathers take a few ms.
+#pragma once
+
+#include <array>
+#include <span>
+#include <vector>
+
+#include "kernels/sparse_grid.h"
+#include "kernels/vec3.h"
+
+namespace decant::kernels {
+
+// Three arrays (x, y, z faces) of num_cells() values each.
+using FaceArrays = std::array<std::vector<float>, 3>;
+
+// Cell of each particle: floor(x / h).
+void particle_cells(double h, std::span<const Vec3f> pos, std::vector<Int3>& cells,
+                    bool threaded = true);
+
+// Stable counting sort of the particles by cell (ties by index); fills bins. Every
+// particle's cell must be allocated in `topo` (it is, when topo was built from them).
+void bin_particles(const SparseTopology& topo, double h, std::span<const Vec3f> pos,
+                   std::span<const Vec3f> vel, ParticleBins& bins, bool threaded = true);
+
+// Trilinear particle-to-face transfer: u = sum(w v) / sum(w) on faces with sum(w) > 0,
+// else 0; `weight` receives sum(w). Resizes the arrays to topo.num_cells().
+void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins& bins,
+                       FaceArrays& u, FaceArrays& weight, bool threaded = true);
+
+// Trilinear interpolation of the MAC field at x (faces of unallocated blocks count 0).
+// `hint` is the block of x or one next to it (-1: none).
+Vec3f sample_faces(const SparseTopology& topo, double h, const FaceArrays& u, Vec3f x, int hint);
+
+// FLIP/PIC blend (flip in [0,1]): v = flip (v + u_new(x) - u_old(x)) + (1 - flip) u_new(x).
+// Writes grid_vel = (u_old(x) + u_new(x)) / 2 for the first RK2 stage of advect_rk2.
+void grid_to_particles(const SparseTopology& topo, double h, const ParticleBins& bins,
+                       const FaceArrays& u_new, const FaceArrays& u_old, float flip,
+                       std::span<const Vec3f> pos, std::span<Vec3f> vel,
+                       std::span<Vec3f> grid_vel, bool threaded = true);
+
+// RK2 (midpoint) through the grid with the time-centred velocity w = (u_old + u_new) / 2
+// of the substep (u_old: after P2G, u_new: after projection):
+//   x += dt w(x + dt/2 w(x)),  w(x) = grid_vel.
+// Second order in time and in space: exact for a uniform acceleration (free fall).
+void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new,
+                const FaceArrays& u_old, double dt, const ParticleBins& bins,
+                std::span<const Vec3f> grid_vel, std::span<Vec3f> pos, bool threaded = true);
+
+// Liquid level set at cell centres: phi = min_p |x_c - x_p| - r over the particles of
+// the 27 neighbouring cells (r = radius). Cells whose 27-neighbourhood is all occupied
+// get -h (they are deep inside; exact values are not needed there), cells with no
+// particle in their 27-neighbourhood get +h (their true value is >= h - r > 0).
+void liquid_level_set(const SparseTopology& topo, double h, const ParticleBins& bins,
+                      double radius, std::vector<float>& phi, bool threaded = true);
+
+// Liquid volume from the level set: sum over active cells of clamp(1/2 - phi/h, 0, 1) h^3.
+double liquid_volume(const SparseTopology& topo, double h, std::span<const float> phi);
+
+}  // namespace decant::kernels

@@ -1,0 +1,160 @@
+#include "kernels/pressure.h"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <random>
+
+#include "kernels/solids.h"
+
+using namespace decant::kernels;
+
+namespace {
+
+// A box of liquid cells [0,nx) x [0,ny) x [0,nz) in walls [0, n h]^3 (closed sides and
+// floor), with the free surface at z = depth given analytically as phi = z - depth.
+struct Tank {
+  double h = 0.1;
+  int nx = 10, ny = 8, nz = 12;
+  double depth = 0.8;
+  SparseTopology topo;
+  FaceArrays fraction, u_solid, u;
+  std::vector<float> phi, pressure;
+  FaceFlags valid;
+  PressureWorkspace ws;
+
+  Tank() {
+    std::vector<Int3> cells;
+    for (int i = 0; i < nx; ++i)
+      for (int j = 0; j < ny; ++j)
+        for (int k = 0; k < nz; ++k) cells.push_back({i, j, k});
+    topo.rebuild(cells, 2);
+    SolidSet set;
+    set.walls = {true, Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(nx * h, ny * h, nz * h)};
+    solid_face_fractions(topo, h, set, fraction, u_solid);
+    phi.resize(topo.num_cells());
+    for (std::size_t b = 0; b < topo.num_blocks(); ++b)
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const Int3 o = topo.origin(b), c = local_coord(l);
+        const int i = o.x + c.x, j = o.y + c.y, k = o.z + c.z;
+        const bool inside = i >= 0 && i < nx && j >= 0 && j < ny && k >= 0;
+        phi[b * kBlockVoxels + static_cast<std::size_t>(l)] = inside ? static_cast<float>((k + 0.5) * h - depth) : 1.0f;
+      }
+    for (auto& a : u) a.assign(topo.num_cells(), 0.0f);
+  }
+  float q(int i, int j, int k) const { return pressure[static_cast<std::size_t>(topo.cell_index({i, j, k}, -1))]; }
+};
+
+}  // namespace
+
+// Hydrostatics: after gravity (u_z = -g dt everywhere) the projection must give
+// q = g dt (depth - z_c) / h in every liquid cell and zero velocity on every projected
+// face: the ghost-fluid discretization is exact for a flat surface, so only the solver
+// tolerance (1e-8 here) limits it: 1e-5 of g dt.
+TEST(Pressure, HydrostaticTankIsExact) {
+  Tank t;
+  const float gdt = 9.81f * 0.01f;
+  for (auto& x : t.u[2]) x = -gdt;
+  PressureOptions o;
+  o.tolerance = 1e-8;
+  const PressureResult r = project(t.topo, t.phi, t.fraction, t.u_solid, t.u, t.pressure, t.valid, o, t.ws);
+  EXPECT_LE(r.residual, 1e-8);
+  EXPECT_EQ(r.unknowns, static_cast<std::size_t>(t.nx * t.ny * 8));  // cells with z_c < 0.8
+  for (int k = 0; k < 8; ++k) EXPECT_NEAR(t.q(3, 4, k), gdt * (t.depth - (k + 0.5) * t.h) / t.h, 1e-5 * gdt) << k;
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t i = 0; i < t.u[static_cast<std::size_t>(a)].size(); ++i)
+      if (t.valid[static_cast<std::size_t>(a)][i]) {
+        ASSERT_NEAR(t.u[static_cast<std::size_t>(a)][i], 0.0f, 1e-5 * gdt);
+      }
+}
+
+// A random velocity field becomes discretely divergence-free: the recomputed divergence
+// is the solver residual, so |div|_2 <= tolerance |div_0|_2 (plus float rounding of the
+// face velocities, 1e-6 relative).
+TEST(Pressure, RandomFieldBecomesDivergenceFree) {
+  Tank t;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> d(-1, 1);
+  for (auto& a : t.u)
+    for (auto& x : a) x = d(rng);
+  auto norm = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x * x;
+    return std::sqrt(s);
+  };
+  const double before = norm(liquid_divergence(t.topo, t.phi, t.fraction, t.u_solid, t.u));
+  PressureOptions o;
+  const PressureResult r = project(t.topo, t.phi, t.fraction, t.u_solid, t.u, t.pressure, t.valid, o, t.ws);
+  const double after = norm(liquid_divergence(t.topo, t.phi, t.fraction, t.u_solid, t.u));
+  EXPECT_LE(r.residual, o.tolerance);
+  EXPECT_LE(after, (o.tolerance + 1e-6) * before);
+  EXPECT_GT(r.levels, 1);
+}
+
+// Multigrid-preconditioned CG needs fewer iterations than Jacobi-PCG on the same system
+// and both reach the tolerance; bitwise identical with one thread and with several.
+TEST(Pressure, MultigridBeatsJacobiAndIsDeterministic) {
+  auto run = [](Preconditioner p, bool threaded, int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
+    Tank t;
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> d(-1, 1);
+    for (auto& a : t.u)
+      for (auto& x : a) x = d(rng);
+    PressureOptions o;
+    o.preconditioner = p;
+    const PressureResult r = project(t.topo, t.phi, t.fraction, t.u_solid, t.u, t.pressure, t.valid, o, t.ws, threaded);
+    return std::make_pair(r, t.pressure);
+  };
+  const auto mg = run(Preconditioner::kMultigrid, true, 2);
+  const auto jac = run(Preconditioner::kJacobi, true, 2);
+  EXPECT_LE(mg.first.residual, 1e-5);
+  EXPECT_LE(jac.first.residual, 1e-5);
+  EXPECT_LT(mg.first.iterations, jac.first.iterations);
+  const auto mg1 = run(Preconditioner::kMultigrid, false, 1);
+  EXPECT_EQ(mg1.first.iterations, mg.first.iterations);
+  EXPECT_EQ(mg1.second, mg.second);  // bitwise
+}
+
+// A moving floor (a piston at speed V, given as the solid velocity of the closed floor
+// faces) lifts the liquid column rigidly: every projected z-face gets u_z = V and the
+// other components stay 0 (exact solution; solver tolerance 1e-8: 1e-5 V).
+TEST(Pressure, MovingSolidEntersTheBoundaryCondition) {
+  Tank t;
+  const float V = 0.3f;
+  for (std::size_t i = 0; i < t.u_solid[2].size(); ++i)
+    if (t.fraction[2][i] < 0.5f) t.u_solid[2][i] = V;
+  // Make the walls of the sides static and the floor the piston: only z-faces below z=h/2.
+  for (std::size_t b = 0; b < t.topo.num_blocks(); ++b)
+    for (int l = 0; l < kBlockVoxels; ++l)
+      if (t.topo.origin(b).z + local_coord(l).z != 0) t.u_solid[2][b * kBlockVoxels + static_cast<std::size_t>(l)] = 0;
+  PressureOptions o;
+  o.tolerance = 1e-8;
+  const PressureResult r = project(t.topo, t.phi, t.fraction, t.u_solid, t.u, t.pressure, t.valid, o, t.ws);
+  EXPECT_LE(r.residual, 1e-8) << r.iterations;
+  for (int k = 1; k < 8; ++k) EXPECT_NEAR(t.u[2][static_cast<std::size_t>(t.topo.cell_index({4, 4, k}, -1))], V, 1e-5 * V);
+  EXPECT_NEAR(t.u[0][static_cast<std::size_t>(t.topo.cell_index({4, 4, 3}, -1))], 0.0f, 1e-5 * V);
+}
+
+// Extrapolation: a field valid on one half spreads into the band as the neighbours' mean
+// (a constant stays exact), `layers` faces deep and no further.
+TEST(Extrapolate, ConstantSpreadsLayerByLayer) {
+  SparseTopology topo;
+  std::vector<Int3> cells;
+  for (int i = 0; i < 4; ++i) cells.push_back({i, 0, 0});
+  topo.rebuild(cells, 4);
+  FaceArrays u;
+  FaceFlags valid;
+  for (int a = 0; a < 3; ++a) {
+    u[static_cast<std::size_t>(a)].assign(topo.num_cells(), 0.0f);
+    valid[static_cast<std::size_t>(a)].assign(topo.num_cells(), 0);
+  }
+  const long c0 = topo.cell_index({0, 0, 0}, -1);
+  u[0][static_cast<std::size_t>(c0)] = 2.5f;
+  valid[0][static_cast<std::size_t>(c0)] = 1;
+  extrapolate_velocity(topo, u, valid, 2);
+  EXPECT_EQ(u[0][static_cast<std::size_t>(topo.cell_index({1, 0, 0}, -1))], 2.5f);
+  EXPECT_EQ(u[0][static_cast<std::size_t>(topo.cell_index({1, 1, 0}, -1))], 2.5f);
+  EXPECT_EQ(valid[0][static_cast<std::size_t>(topo.cell_index({3, 0, 0}, -1))], 0);  // 3 faces away: not reached
+}

@@ -1,0 +1,102 @@
+#include "kernels/solids.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace decant::kernels;
+
+// fraction_inside is exact for a linear field (the zero line cuts the square along a
+// straight line): float arithmetic on O(1) values, tolerance 1e-6.
+TEST(FractionInside, ExactForLinearFields) {
+  // phi = x - 0.3: the strip x < 0.3 is inside.
+  EXPECT_NEAR(fraction_inside(-0.3f, 0.7f, -0.3f, 0.7f), 0.3f, 1e-6);
+  // phi = x + y - 0.5: the triangle x + y < 0.5 has area 1/8.
+  EXPECT_NEAR(fraction_inside(-0.5f, 0.5f, 0.5f, 1.5f), 0.125f, 1e-6);
+  // phi = 1.5 - x - y: the corner triangle x + y > 1.5 (area 1/8) is inside.
+  EXPECT_NEAR(fraction_inside(1.5f, 0.5f, 0.5f, -0.5f), 0.125f, 1e-6);
+  // phi = 0.5 - x - y + 1 = 1.5 - ... mirrored: three corners inside, one out: 7/8.
+  EXPECT_NEAR(fraction_inside(-1.5f, -0.5f, -0.5f, 0.5f), 0.875f, 1e-6);
+  EXPECT_EQ(fraction_inside(-1, -1, -1, -1), 1.0f);
+  EXPECT_EQ(fraction_inside(1, 1, 1, 1), 0.0f);
+}
+
+TEST(FractionInside, SymmetricUnderRotation) {
+  // Rotating the corners by 90 degrees (bl->br->tr->tl) rotates the square: same area.
+  const float bl = -0.2f, br = 0.4f, tr = 0.9f, tl = -0.6f;
+  const float a = fraction_inside(bl, br, tl, tr);
+  EXPECT_NEAR(fraction_inside(tl, bl, tr, br), a, 1e-6);
+  EXPECT_NEAR(fraction_inside(tr, tl, br, bl), a, 1e-6);
+}
+
+TEST(Walls, DistanceInsideTheBox) {
+  Walls w{true, Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 2, 3)};
+  EXPECT_DOUBLE_EQ(w.phi(Eigen::Vector3d(0.5, 1, 0.25)), 0.25);
+  EXPECT_LT(w.phi(Eigen::Vector3d(0.5, 1, -0.1)), 0);
+}
+
+// Walls: a face on a wall plane is closed, the faces across it fully open, also along the
+// box's edges (exact areas of axis-aligned faces: tolerance 0).
+TEST(SolidFaceFractions, WallsOnGridPlanes) {
+  const double h = 0.1;
+  SparseTopology topo;
+  std::vector<Int3> cells{{2, 2, 0}};
+  topo.rebuild(cells, 1);
+  SolidSet set;
+  set.walls = {true, Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 1, 1)};
+  FaceArrays frac, us;
+  solid_face_fractions(topo, h, set, frac, us);
+  const long floor_face = topo.cell_index({2, 2, 0}, -1);
+  const long above = topo.cell_index({2, 2, 1}, -1);
+  EXPECT_NEAR(frac[2][static_cast<std::size_t>(floor_face)], 0.0f, 0.0);  // z-face on z = 0: closed
+  EXPECT_NEAR(frac[2][static_cast<std::size_t>(above)], 1.0f, 0.0);       // z = h: open
+  EXPECT_NEAR(frac[0][static_cast<std::size_t>(floor_face)], 1.0f, 0.0);  // x-face in the first layer
+  const long corner = topo.cell_index({0, 2, 0}, -1);                      // next to x = 0 and z = 0
+  EXPECT_EQ(frac[0][static_cast<std::size_t>(corner)], 0.0f);               // on the wall x = 0
+  EXPECT_EQ(frac[1][static_cast<std::size_t>(corner)], 1.0f);               // along the edge: open
+  SolidSet half;
+  half.walls = {true, Eigen::Vector3d(0, 0, 0.05), Eigen::Vector3d(1, 1, 1)};  // floor mid-cell
+  solid_face_fractions(topo, h, half, frac, us);
+  EXPECT_NEAR(frac[0][static_cast<std::size_t>(floor_face)], 0.5f, 1e-6);
+}
+
+// A moving level-set solid: faces inside it carry its rigid velocity v + w x (x - c).
+TEST(SolidFaceFractions, MovingSolidVelocityOnClosedFaces) {
+  const double h = 0.05;
+  auto ls = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::box(x, Eigen::Vector3d(-0.2, -0.2, -0.2), Eigen::Vector3d(0.2, 0.2, 0.2)); },
+                                    Eigen::Vector3d(-0.2, -0.2, -0.2), Eigen::Vector3d(0.2, 0.2, 0.2), 0.025);
+  RigidMotion m;
+  m.begin.translation = Eigen::Vector3d(0.5, 0.5, 0.5);
+  m.end.translation = Eigen::Vector3d(0.6, 0.5, 0.5);
+  m.end.rotation = Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitZ());
+  m.dt = 0.1;
+  SolidSet set;
+  set.solids.push_back(SolidInstance::make(*ls, m, 1.0));
+  SparseTopology topo;
+  std::vector<Int3> cells{{12, 10, 10}};
+  topo.rebuild(cells, 1);
+  FaceArrays frac, us;
+  solid_face_fractions(topo, h, set, frac, us);
+  const long id = topo.cell_index({12, 10, 10}, -1);  // x-face at (0.6, 0.525, 0.525): inside
+  EXPECT_EQ(frac[0][static_cast<std::size_t>(id)], 0.0f);
+  const Eigen::Vector3d xf(0.6, 0.525, 0.525);
+  const Eigen::Vector3d v = Eigen::Vector3d(1.0, 0, 0) + Eigen::Vector3d(0, 0, 1.0).cross(xf - m.end.translation);
+  // Float storage of O(1) m/s values: 1e-5.
+  EXPECT_NEAR(us[0][static_cast<std::size_t>(id)], v.x(), 1e-5);
+  const long idy = topo.cell_index({12, 10, 10}, -1);
+  EXPECT_NEAR(us[1][static_cast<std::size_t>(idy)], v.y() + 0.0 * 0, 0.05 * 1.0 + 1e-5);  // y-face at (0.625,0.5,0.525)
+}
+
+// Push-out: a particle below the floor ends margin above it with no downward velocity.
+TEST(PushOut, OutOfWallsAndLevelSets) {
+  SolidSet set;
+  set.walls = {true, Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 1, 1)};
+  std::vector<Vec3f> pos{{0.5f, 0.5f, -0.02f}, {0.5f, 0.5f, 0.5f}};
+  std::vector<Vec3f> vel{{0.1f, 0, -1}, {0, 0, -1}};
+  EXPECT_EQ(push_out_of_solids(set, 0.001, pos, vel), 0u);
+  EXPECT_NEAR(pos[0].z, 0.001f, 1e-6);
+  EXPECT_EQ(vel[0].z, 0.0f);
+  EXPECT_EQ(vel[0].x, 0.1f);
+  EXPECT_EQ(pos[1].z, 0.5f);  // untouched
+  EXPECT_EQ(vel[1].z, -1.0f);
+}

@@ -1,0 +1,177 @@
+#include "kernels/transfer.h"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <random>
+
+#include "kernels/seed.h"
+#include "kernels/level_set.h"
+
+using namespace decant::kernels;
+
+namespace {
+
+struct Blob {
+  double h = 0.1;
+  std::vector<Vec3f> pos, vel;
+  SparseTopology topo;
+  ParticleBins bins;
+  void build(int dilation = 2) {
+    std::vector<Int3> cells;
+    particle_cells(h, pos, cells);
+    topo.rebuild(cells, dilation);
+    bin_particles(topo, h, pos, vel, bins);
+  }
+};
+
+Blob random_blob(std::size_t n, unsigned seed) {
+  Blob s;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-0.37f, 0.93f);  // crosses block boundaries and 0
+  for (std::size_t i = 0; i < n; ++i) {
+    s.pos.push_back({u(rng), u(rng), u(rng)});
+    s.vel.push_back({u(rng), u(rng), u(rng)});
+  }
+  s.build();
+  return s;
+}
+
+}  // namespace
+
+// The counting sort is stable: cells ascend, and inside a cell original indices ascend.
+TEST(Bins, StableSortByCell) {
+  Blob s = random_blob(5000, 1);
+  ASSERT_EQ(s.bins.order.size(), s.pos.size());
+  for (std::size_t k = 1; k < s.bins.order.size(); ++k) {
+    const uint32_t a = s.bins.order[k - 1], b = s.bins.order[k];
+    ASSERT_TRUE(s.bins.cell[a] < s.bins.cell[b] || (s.bins.cell[a] == s.bins.cell[b] && a < b));
+  }
+  for (std::size_t i = 0; i < s.pos.size(); ++i) {
+    const uint32_t c = s.bins.cell[i];
+    EXPECT_LE(s.bins.cell_start[c], s.bins.cell_start[c + 1]);
+  }
+}
+
+TEST(Topology, DilationOfOneCell) {
+  SparseTopology t;
+  std::vector<Int3> cells{{1, 1, 1}};
+  t.rebuild(cells, 3);
+  EXPECT_EQ(t.active_voxels(), 7u * 7u * 7u);  // a 26-neighbour dilation by 3: a 7^3 cube
+  EXPECT_EQ(t.num_blocks(), 8u);               // [-2,4]^3 crosses x, y, z = 0: 2 x 2 x 2 blocks
+  const int b = t.find_block({0, 0, 0});
+  ASSERT_GE(b, 0);
+  EXPECT_EQ(t.neighbour(static_cast<std::size_t>(b), -1, -1, -1), t.find_block({-1, -1, -1}));
+  EXPECT_EQ(t.neighbour(static_cast<std::size_t>(b), 1, 0, 0), -1);
+}
+
+// Each particle's 8 weights per component sum to 1, so the face weights sum to the
+// particle count (float sums of ~1e4 terms: relative 1e-4).
+TEST(ParticlesToGrid, WeightsPartitionUnity) {
+  Blob s = random_blob(20000, 2);
+  FaceArrays u, w;
+  particles_to_grid(s.topo, s.h, s.bins, u, w);
+  for (int a = 0; a < 3; ++a) {
+    double sum = 0;
+    for (float x : w[static_cast<std::size_t>(a)]) sum += x;
+    EXPECT_NEAR(sum, 20000.0, 20000.0 * 1e-4);
+  }
+}
+
+// A uniform velocity transfers exactly (a weighted mean of equal values), and G2P of it
+// gives it back, for PIC and FLIP alike (float: 1e-6 relative).
+TEST(ParticlesToGrid, UniformFieldRoundTrip) {
+  Blob s = random_blob(8000, 3);
+  for (auto& v : s.vel) v = {0.3f, -1.2f, 2.5f};
+  s.build();
+  FaceArrays u, w;
+  particles_to_grid(s.topo, s.h, s.bins, u, w);
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t i = 0; i < u[static_cast<std::size_t>(a)].size(); ++i)
+      if (w[static_cast<std::size_t>(a)][i] > 0) {
+        ASSERT_NEAR(u[static_cast<std::size_t>(a)][i], s.vel[0][a], 3e-6);
+      }
+  std::vector<Vec3f> v = s.vel, gv(v.size());
+  FaceArrays u_new = u;
+  u_new[2] = u[2];
+  for (auto& x : u_new[2]) x -= 0.5f;  // a grid change of -0.5 in z
+  grid_to_particles(s.topo, s.h, s.bins, u_new, u, 0.0f, s.pos, v, gv);
+  for (const Vec3f& x : v) {
+    ASSERT_NEAR(x.x, 0.3f, 3e-6);
+    ASSERT_NEAR(x.z, 2.0f, 3e-6);  // FLIP: 2.5 + (-0.5)
+  }
+}
+
+// Trilinear interpolation of the staggered grid is exact for a linear field
+// (float values, 1e-5 absolute for |u| <= 3).
+TEST(SampleFaces, ExactForLinearFields) {
+  Blob s = random_blob(2000, 4);
+  FaceArrays u;
+  for (int a = 0; a < 3; ++a) u[static_cast<std::size_t>(a)].assign(s.topo.num_cells(), 0.0f);
+  auto field = [](int a, double x, double y, double z) { return a == 0 ? 1 + x - 2 * y : (a == 1 ? 0.5 * z : x + y + z); };
+  for (std::size_t b = 0; b < s.topo.num_blocks(); ++b)
+    for (int l = 0; l < kBlockVoxels; ++l) {
+      const Int3 o = s.topo.origin(b), c = local_coord(l);
+      for (int a = 0; a < 3; ++a) {
+        double p[3] = {(o.x + c.x + 0.5) * s.h, (o.y + c.y + 0.5) * s.h, (o.z + c.z + 0.5) * s.h};
+        p[a] -= 0.5 * s.h;
+        u[static_cast<std::size_t>(a)][b * kBlockVoxels + static_cast<std::size_t>(l)] = static_cast<float>(field(a, p[0], p[1], p[2]));
+      }
+    }
+  for (std::size_t i = 0; i < s.pos.size(); i += 7) {
+    const Vec3f x = s.pos[i];
+    const Vec3f v = sample_faces(s.topo, s.h, u, x, s.bins.block[i]);
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(v[a], field(a, x.x, x.y, x.z), 1e-5);
+  }
+}
+
+// Advection of a uniform field: x += dt u exactly (float: 1e-6 m).
+TEST(Advect, UniformTranslation) {
+  Blob s = random_blob(1000, 5);
+  FaceArrays u;
+  for (int a = 0; a < 3; ++a) u[static_cast<std::size_t>(a)].assign(s.topo.num_cells(), a == 0 ? 1.0f : 0.0f);
+  std::vector<Vec3f> gv(s.pos.size(), Vec3f{1, 0, 0});
+  std::vector<Vec3f> p = s.pos;
+  advect_rk2(s.topo, s.h, u, u, 0.05, s.bins, gv, p);
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    EXPECT_NEAR(p[i].x, s.pos[i].x + 0.05f, 1e-6);
+    EXPECT_EQ(p[i].y, s.pos[i].y);
+  }
+}
+
+// Level set of one particle at a cell centre: phi = |x_c - x_p| - r exactly (float, 1e-6).
+TEST(LiquidLevelSet, SingleParticleDistances) {
+  Blob s;
+  s.pos = {{0.35f, 0.35f, 0.35f}};
+  s.vel = {{0, 0, 0}};
+  s.build();
+  std::vector<float> phi;
+  const double r = 0.0875;
+  liquid_level_set(s.topo, s.h, s.bins, r, phi);
+  const long c = s.topo.cell_index({3, 3, 3}, -1), n = s.topo.cell_index({4, 3, 3}, -1), d = s.topo.cell_index({4, 4, 3}, -1);
+  EXPECT_NEAR(phi[static_cast<std::size_t>(c)], -r, 1e-6);
+  EXPECT_NEAR(phi[static_cast<std::size_t>(n)], 0.1 - r, 1e-6);
+  EXPECT_NEAR(phi[static_cast<std::size_t>(d)], 0.1 * std::sqrt(2.0) - r, 1e-6);
+  const long far = s.topo.cell_index({6, 3, 3}, -1);
+  EXPECT_GT(phi[static_cast<std::size_t>(far)], 0.0f);
+}
+
+// Seeding: 8 per voxel in a box aligned with the grid (exact count), inside the region,
+// and the count limit keeps the lowest particles.
+TEST(Seed, EightPerVoxelAndLimits) {
+  const Eigen::AlignedBox3d box(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.4, 0.3, 0.2));
+  auto region = [&](const Eigen::Vector3d& x) { return sdf::box(x, box.min(), box.max()); };
+  auto p = seed_particles(region, box, 0.1);
+  EXPECT_EQ(p.size(), 4u * 3u * 2u * 8u);
+  for (const Vec3f& x : p) EXPECT_LT(region(Eigen::Vector3d(x.x, x.y, x.z)), 0);
+  SeedOptions o;
+  o.max_count = 50;
+  auto q = seed_particles(region, box, 0.1, o);
+  ASSERT_EQ(q.size(), 50u);
+  for (const Vec3f& x : q) EXPECT_LT(x.z, 0.1f);  // all from the lowest voxel layer (96 particles)
+  o.max_count = 0;
+  o.max_height = 0.1;
+  EXPECT_EQ(seed_particles(region, box, 0.1, o).size(), 96u);
+  EXPECT_EQ(seed_particles(region, box, 0.1, o), seed_particles(region, box, 0.1, o));  // fixed seed
+}

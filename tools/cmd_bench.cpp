@@ -1,0 +1,134 @@
+// `decant bench ...`: benchmarks of the liquid engine. `bench` is a group: each benchmark
+// is a sub-subcommand registered in add_bench_command (a later issue adds `bench paper`
+// with one more add_benchmark call).
+#include <sys/resource.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+#include <vector>
+
+#include "engine/scenes.h"
+#include "engine/simulator.h"
+#include "tools/cli.h"
+
+namespace decant::cli {
+namespace {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+long peak_rss_bytes() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_maxrss * 1024L;  // Linux reports KiB
+}
+
+struct DamBreakOptions {
+  double voxel = 0.04;
+  double viscosity = 0.001;  // Pa s (issue 4: --viscosity)
+  int steps = 60;
+  bool json = false;
+};
+
+int run_dambreak(const DamBreakOptions& o) {
+  engine::SceneSetup scene = engine::dam_break(o.voxel);
+  scene.model->viscosity = o.viscosity;
+  const std::size_t particles = scene.state.num_particles();
+  spdlog::info("dam break: voxel {} m, {} particles, {} steps of {:.4f} s", o.voxel, particles, o.steps,
+               scene.model->step_dt);
+  engine::Simulator sim(scene.model, std::move(scene.state));
+  std::vector<double> ms, us, sub, it, act, res;
+  std::array<std::vector<double>, engine::kNodeCount> node_ms;
+  std::size_t state_bytes = 0;
+  for (int i = 0; i < o.steps; ++i) {
+    const engine::StepStats& st = sim.step();
+    state_bytes = std::max(state_bytes, sim.state().memory_bytes());
+    spdlog::debug("step {}: {:.1f} ms, {} substeps, {} pressure iterations (residual {:.2e}), {} active voxels",
+                  st.step, st.seconds * 1e3, st.substeps, st.pressure_iterations, st.pressure_residual,
+                  st.active_voxels);
+    if (i == 0 && o.steps > 1) continue;  // medians over the steps after the first
+    ms.push_back(st.seconds * 1e3);
+    us.push_back(st.seconds * 1e6 / static_cast<double>(particles));
+    sub.push_back(st.substeps);
+    it.push_back(st.pressure_iterations);
+    res.push_back(st.pressure_residual);
+    act.push_back(static_cast<double>(st.active_voxels));
+    for (int k = 0; k < engine::kNodeCount; ++k)
+      node_ms[static_cast<std::size_t>(k)].push_back(st.node_seconds[static_cast<std::size_t>(k)] * 1e3);
+  }
+  sim.flush();
+  nlohmann::json j;
+  j["particles"] = particles;
+  j["ms_per_step"] = median(ms);
+  j["us_per_particle_step"] = median(us);
+  j["substeps"] = median(sub);
+  j["pressure_iterations"] = median(it);
+  j["tolerance"] = scene.model->pressure_tolerance;
+  j["active_voxels"] = median(act);
+  j["peak_rss_bytes"] = peak_rss_bytes();
+  j["threads"] = tbb::this_task_arena::max_concurrency();
+  j["voxel"] = o.voxel;
+  j["steps"] = o.steps;
+  j["pressure_residual"] = median(res);
+  j["state_bytes_per_particle"] = static_cast<double>(state_bytes) / static_cast<double>(particles);
+  for (int k = 0; k < engine::kNodeCount; ++k)
+    j["node_ms"][engine::node_name(static_cast<engine::Node>(k))] = median(node_ms[static_cast<std::size_t>(k)]);
+  if (o.json) {
+    std::cout << j.dump() << std::endl;
+  } else {
+    std::printf("dam break, voxel %.3g m, %zu particles, %d threads, pressure tolerance %.0e\n", o.voxel, particles,
+                j["threads"].get<int>(), scene.model->pressure_tolerance);
+    std::printf("  ms per step            %.2f\n", median(ms));
+    std::printf("  us per particle-step   %.3f\n", median(us));
+    std::printf("  substeps               %.1f\n", median(sub));
+    std::printf("  pressure iterations    %.1f (median residual %.2e)\n", median(it), median(res));
+    std::printf("  active voxels          %.0f\n", median(act));
+    std::printf("  peak RSS               %.1f MiB\n", static_cast<double>(peak_rss_bytes()) / (1 << 20));
+    std::printf("  state bytes/particle   %.0f\n", j["state_bytes_per_particle"].get<double>());
+    for (int k = 0; k < engine::kNodeCount; ++k)
+      std::printf("    %-20s %.2f ms\n", engine::node_name(static_cast<engine::Node>(k)),
+                  median(node_ms[static_cast<std::size_t>(k)]));
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void add_bench_command(Cli& cli) {
+  struct Benchmark {
+    CLI::App* app;
+    std::function<int()> run;
+  };
+  auto benchmarks = std::make_shared<std::vector<Benchmark>>();
+  CLI::App* group = cli.add("bench", "Benchmarks (see `decant bench --help`)", [benchmarks] {
+    for (const Benchmark& b : *benchmarks)
+      if (b.app->parsed()) return b.run();
+    std::cerr << "decant bench: expected a benchmark name (dambreak)\n";
+    return kExitUsage;
+  });
+  auto add_benchmark = [&](const std::string& name, const std::string& what, std::function<int()> run) {
+    CLI::App* app = group->add_subcommand(name, what);
+    benchmarks->push_back({app, std::move(run)});
+    return app;
+  };
+
+  auto dam = std::make_shared<DamBreakOptions>();
+  CLI::App* d = add_benchmark("dambreak", "The reference dam break: medians of ms per step, us per particle-step, ...",
+                              [dam] { return run_dambreak(*dam); });
+  d->add_option("--voxel", dam->voxel, "Voxel size, m (0.04: ~105k particles, 0.02: ~840k)")
+      ->check(CLI::Range(0.005, 0.5));
+  d->add_option("--steps", dam->steps, "Steps of 1/60 s")->check(CLI::Range(1, 100000));
+  d->add_option("--viscosity", dam->viscosity, "Dynamic viscosity, Pa s (0: inviscid, the viscous solve is skipped)")
+      ->check(CLI::Range(0.0, 1e5));
+  d->add_flag("--json", dam->json, "One JSON object on stdout");
+}
+
+}  // namespace decant::cli
