@@ -36,6 +36,19 @@ TrajectoryKinematics::TrajectoryKinematics(const PouringProblem& problem)
     }
     sphere_dofs_.push_back(std::move(dofs));
   }
+  // Spheres on links that no chain joint moves (e.g. the base) have one centre and one
+  // distance for every row: computed here once, never in compute().
+  if (problem.field) {
+    RobotData data(robot);
+    forward_kinematics(robot, data, problem.q1.size() == d_ ? problem.q1 : Eigen::VectorXd::Zero(d_));
+    for (int k = 0; k < s_; ++k)
+      if (sphere_dofs_[k].empty()) {
+        const CollisionSphere& sp = problem.spheres.spheres[k];
+        const Eigen::Vector3d x = data.link_pose[sp.link] * sp.centre;
+        const double d = problem.field->distance(x);
+        for (int i = 0; i < n_; ++i) distance_[idx(i, k)] = d;
+      }
+  }
   opening_.assign(n_, Eigen::Vector3d::Zero());
   opening_jac_.assign(static_cast<std::size_t>(n_) * 3 * d_, 0.0);
   axis_.assign(n_, Eigen::Vector3d::Zero());
@@ -79,7 +92,7 @@ void TrajectoryKinematics::compute_row(int i, int block) {
     const CollisionSphere& s = problem_.spheres.spheres[k];
     const Eigen::Vector3d x = data.link_pose[s.link] * s.centre;
     centre_[idx(i, k)] = x;
-    if (field) distance_[idx(i, k)] = field->distance(x);
+    if (field && !sphere_dofs_[k].empty()) distance_[idx(i, k)] = field->distance(x);
   }
   for (int d = 0; d < d_; ++d) {
     const int j = robot.chain_joints[d];
