@@ -91,7 +91,7 @@ Outcome classify_outcome(const LiquidSetup& liquid, const std::vector<kernels::V
 }
 
 PassResult simulate_pass(const PouringProblem& problem, const LiquidSetup& liquid, const Trajectory& q,
-                         const LoopOptions& options, GuidanceEnergy* guide, const std::string& label) {
+                         const LoopOptions& options, GuidanceEnergy* guide, const std::string& label, int k) {
   DECANT_CHECK(liquid.model != nullptr, "planning loop: the liquid setup has no fluid model");
   DECANT_CHECK(liquid.source_solid < liquid.model->solids.size(), "planning loop: source solid ",
                liquid.source_solid, " but the fluid model has ", liquid.model->solids.size(), " solids");
@@ -147,6 +147,7 @@ PassResult simulate_pass(const PouringProblem& problem, const LiquidSetup& liqui
   consume(0, start, nullptr, poses[0]);  // frame 0: the state at q_1
   sim.add_frame_sink([&](const engine::Frame& f) {
     consume(f.step + 1, f.position, &f.id, f.solid_pose.at(source));
+    if (options.on_frame) options.on_frame(k, f);
   });
   const int steps = q.steps() - 1;
   for (int i = 0; i < steps; ++i) {
@@ -222,7 +223,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     it.optimize_seconds = init.pass2.seconds;
     const auto tw = Clock::now();
     const double cpu = process_cpu_seconds();
-    it.pass = simulate_pass(problem, liquid, init.q_c2, options, guide.get(), "iteration 2: simulate Q_C2");
+    it.pass = simulate_pass(problem, liquid, init.q_c2, options, guide.get(), "iteration 2: simulate Q_C2", 2);
     it.simulated = true;
     it.wall_seconds = it.optimize_seconds + seconds_since(tw);
     it.busy_cores = (process_cpu_seconds() - cpu) / std::max(1e-9, seconds_since(tw));
@@ -249,7 +250,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     it.delta_q = trajectory_distance(current, solved.trajectory);
     guide = std::make_unique<GuidanceEnergy>(options.guide_weight);
     it.pass = simulate_pass(problem, liquid, it.trajectory, options, guide.get(),
-                            "iteration " + std::to_string(k) + ": simulate");
+                            "iteration " + std::to_string(k) + ": simulate", k);
     it.simulated = true;
     it.wall_seconds = seconds_since(tw);
     it.busy_cores = (process_cpu_seconds() - cpu) / std::max(1e-9, it.wall_seconds);

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "engine/fluid_model.h"
+#include "engine/simulator.h"
 #include "kernels/level_set.h"
 #include "kernels/vec3.h"
 #include "planner/initialization.h"
@@ -71,6 +72,9 @@ struct LoopOptions {
   StreamlineParams streamline;     // K, ε; dt and gravity are taken from the setup
   const std::atomic<bool>* cancel = nullptr;              // polled every simulation step
   std::function<void(const PassProgress&)> progress;      // called from the caller's thread
+  // Sees every frame of every pass (iteration k), on the analyser's node, after the
+  // analysis of that frame: serial, beside the next simulation steps. Optional.
+  std::function<void(int k, const engine::Frame&)> on_frame;
 };
 
 struct PassResult {
@@ -112,7 +116,7 @@ struct PlanResult {
 // (if not null) as particles settle. Throws decant::Cancelled when options.cancel is set.
 PassResult simulate_pass(const PouringProblem& problem, const LiquidSetup& liquid,
                          const Trajectory& q, const LoopOptions& options,
-                         class GuidanceEnergy* guide, const std::string& label);
+                         class GuidanceEnergy* guide, const std::string& label, int k = 0);
 
 // Classifies particles (world) at the end of a pass, the source at `source_pose`.
 Outcome classify_outcome(const LiquidSetup& liquid, const std::vector<kernels::Vec3f>& positions,
