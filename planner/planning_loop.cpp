@@ -176,44 +176,61 @@ PassResult simulate_pass(const PouringProblem& problem, const LiquidSetup& liqui
 }
 
 PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const LoopOptions& options,
-                const std::function<void(const LoopIteration&)>& on_iteration) {
+                const std::function<void(const LoopIteration&)>& on_iteration,
+                const std::vector<LoopIteration>* resume) {
   const auto t_start = Clock::now();
   PlanResult out;
   auto emit = [&](LoopIteration&& it) {
     out.iterations.push_back(std::move(it));
     if (on_iteration) on_iteration(out.iterations.back());
   };
-
-  // --- iterations 1 and 2: the initialization (Algorithm 1, lines 1-2) ----------------
-  const auto t1 = Clock::now();
-  const double cpu1 = process_cpu_seconds();
-  if (options.progress) options.progress({"initialization (passes 1 and 2)", 0, 2});
-  InitializationResult init = initialize(problem);
-  const double init_seconds = seconds_since(t1);
-  const Trajectory q0 = Trajectory::constant(problem.q1, problem.duration, problem.dt, problem.robot.dof_names());
-  {
-    LoopIteration it;
-    it.k = 1;
-    it.trajectory = init.q_c1;
-    it.solve = init.pass1;
-    it.energies = init.pass1.terms;
-    it.delta_q = trajectory_distance(q0, init.q_c1);
-    it.optimize_seconds = init.pass1.seconds;
-    it.wall_seconds = init.pass1.seconds;
-    it.busy_cores = init_seconds > 0 ? (process_cpu_seconds() - cpu1) / init_seconds : 0;
-    emit(std::move(it));
-  }
-  if (!init.feasible) {
-    out.feasible = false;
-    out.infeasible = init.infeasible;
-    out.final_trajectory = init.q_c1;
-    out.seconds = seconds_since(t_start);
-    return out;
-  }
-
-  // Iteration 2: Q_C2, then its simulation (whose streamlines feed iteration 3).
   auto guide = std::make_unique<GuidanceEnergy>(options.guide_weight);
-  {
+  Trajectory current;
+  int first_k = 3;
+
+  if (resume && resume->size() >= 2) {
+    // --- resume: the completed iterations are given; rebuild the streamlines of the last
+    // trajectory by simulating it again (deterministic: the same terms as the first time).
+    out.iterations = *resume;
+    const LoopIteration& last = resume->back();
+    current = last.trajectory;
+    first_k = last.k + 1;
+    out.final_outcome = last.pass.outcome;
+    if (last.k >= 3 && last.delta_q < options.stop_delta) {
+      out.converged = true;
+      first_k = 3 + options.max_iterations;  // nothing left to do
+    } else if (first_k < 3 + options.max_iterations) {
+      simulate_pass(problem, liquid, current, options, guide.get(),
+                    "resume: simulate Q_C" + std::to_string(last.k), last.k);
+    }
+  } else {
+    // --- iterations 1 and 2: the initialization (Algorithm 1, lines 1-2) --------------
+    const auto t1 = Clock::now();
+    const double cpu1 = process_cpu_seconds();
+    if (options.progress) options.progress({"initialization (passes 1 and 2)", 0, 2});
+    InitializationResult init = initialize(problem);
+    const double init_seconds = seconds_since(t1);
+    const Trajectory q0 = Trajectory::constant(problem.q1, problem.duration, problem.dt, problem.robot.dof_names());
+    {
+      LoopIteration it;
+      it.k = 1;
+      it.trajectory = init.q_c1;
+      it.solve = init.pass1;
+      it.energies = init.pass1.terms;
+      it.delta_q = trajectory_distance(q0, init.q_c1);
+      it.optimize_seconds = init.pass1.seconds;
+      it.wall_seconds = init.pass1.seconds;
+      it.busy_cores = init_seconds > 0 ? (process_cpu_seconds() - cpu1) / init_seconds : 0;
+      emit(std::move(it));
+    }
+    if (!init.feasible) {
+      out.feasible = false;
+      out.infeasible = init.infeasible;
+      out.final_trajectory = init.q_c1;
+      out.seconds = seconds_since(t_start);
+      return out;
+    }
+    // Iteration 2: Q_C2, then its simulation (whose streamlines feed iteration 3).
     LoopIteration it;
     it.k = 2;
     it.trajectory = init.q_c2;
@@ -227,12 +244,12 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     it.simulated = true;
     it.wall_seconds = it.optimize_seconds + seconds_since(tw);
     it.busy_cores = (process_cpu_seconds() - cpu) / std::max(1e-9, seconds_since(tw));
+    current = init.q_c2;
     emit(std::move(it));
   }
 
-  // --- iterations k >= 3: optimize (1) with (3), then simulate ------------------------
-  Trajectory current = init.q_c2;
-  for (int k = 3; k < 3 + options.max_iterations; ++k) {
+  // --- iterations k >= 3: optimize (1) with (3), then simulate --------------------------
+  for (int k = first_k; k < 3 + options.max_iterations; ++k) {
     if (options.cancel && options.cancel->load()) throw Cancelled("cancelled before iteration " + std::to_string(k));
     LoopIteration it;
     it.k = k;

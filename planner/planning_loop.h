@@ -127,8 +127,13 @@ std::vector<kernels::Pose> container_poses(const PouringProblem& problem, const 
 
 // Algorithm 1. `on_iteration` (optional) sees every iteration as soon as it is complete
 // (the CLI writes its record to disk there). Throws decant::Cancelled if cancelled.
+// `resume` (optional): iterations completed by an earlier run (at least 1 and 2, each with
+// its trajectory): the loop continues after the last one, re-simulating its trajectory to
+// rebuild the streamlines; the simulation is deterministic, so the result is the one an
+// uninterrupted run gives.
 PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const LoopOptions& options,
-                const std::function<void(const LoopIteration&)>& on_iteration = {});
+                const std::function<void(const LoopIteration&)>& on_iteration = {},
+                const std::vector<LoopIteration>* resume = nullptr);
 
 // ‖a − b‖ as defined above.
 double trajectory_distance(const Trajectory& a, const Trajectory& b);
