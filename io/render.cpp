@@ -221,7 +221,7 @@ void draw_mesh_outline(Buffers& b, const View& v, const RenderMesh& m, const Mes
       edges[{a, c}].push_back(static_cast<int>(i));
     }
   const Rgba ink = shade(m.colour, 0.45, 0);
-  const double cos_crease = std::cos(35 * std::numbers::pi / 180);
+  const double cos_crease = std::cos(m.crease_deg * std::numbers::pi / 180);
   for (const auto& [e, faces] : edges) {
     bool draw = faces.size() != 2;
     if (!draw) {
@@ -326,6 +326,64 @@ Camera default_camera(const Vec3d& lo, const Vec3d& hi, double aspect) {
   return cam;
 }
 
+Camera fit_camera(std::span<const Vec3d> points, std::span<const double> radii, double aspect) {
+  DECANT_CHECK(radii.empty() || radii.size() == points.size(), "fit_camera: ", radii.size(), " radii for ",
+               points.size(), " points");
+  Vec3d lo{INFINITY, INFINITY, INFINITY}, hi{-INFINITY, -INFINITY, -INFINITY};
+  for (std::size_t i = 0; i < points.size(); ++i)
+    for (int k = 0; k < 3; ++k) {
+      const double r = radii.empty() ? 0 : radii[i];
+      lo[k] = std::min(lo[k], points[i][k] - r);
+      hi[k] = std::max(hi[k], points[i][k] + r);
+    }
+  Camera cam = default_camera(lo, hi, aspect);  // direction, field of view; empty: unit box
+  if (points.empty()) return cam;
+  const Vec3d fwd = normalized(sub(cam.target, cam.eye));
+  const Vec3d right = normalized(cross(fwd, cam.up)), up = cross(right, fwd);
+  const Vec3d c = cam.target;
+  double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const Vec3d d = sub(points[i], c);
+    const double r = radii.empty() ? 0 : radii[i];
+    x0 = std::min(x0, dot(d, right) - r);
+    x1 = std::max(x1, dot(d, right) + r);
+    y0 = std::min(y0, dot(d, up) - r);
+    y1 = std::max(y1, dot(d, up) + r);
+  }
+  const Vec3d target = add(c, add(mul(right, 0.5 * (x0 + x1)), mul(up, 0.5 * (y0 + y1))));
+  const double ty = std::tan(0.5 * cam.fov_y_deg * std::numbers::pi / 180), tx = ty * aspect;
+  double dist = 1e-3;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const Vec3d d = sub(points[i], target);
+    const double r = radii.empty() ? 0 : radii[i];
+    const double x = std::abs(dot(d, right)) + r, y = std::abs(dot(d, up)) + r, z = dot(d, fwd) - r;
+    dist = std::max({dist, z + x / tx, z + y / ty});
+  }
+  dist = std::max(dist * 1.06, 1e-2);
+  cam.target = target;
+  cam.eye = sub(target, mul(fwd, dist));
+  cam.ortho_height = 2.12 * dist * ty;
+  return cam;
+}
+
+void camera_points(const RenderScene& s, std::vector<Vec3d>& points, std::vector<double>& radii,
+                   std::size_t max_particles) {
+  const std::size_t stride = std::max<std::size_t>(1, s.particles.size() / std::max<std::size_t>(1, max_particles));
+  for (std::size_t i = 0; i < s.particles.size(); i += stride) {
+    points.push_back(to_d(s.particles[i]));
+    radii.push_back(s.particle_radius);
+  }
+  for (const RenderMesh& m : s.meshes)
+    for (const Vec3f& p : m.vertices) {
+      points.push_back(transform_point(m.pose, to_d(p)));
+      radii.push_back(0);
+    }
+  for (const RenderSphere& sp : s.spheres) {
+    points.push_back(to_d(sp.centre));
+    radii.push_back(sp.radius);
+  }
+}
+
 std::optional<std::array<double, 3>> project(const Camera& cam, int width, int height, const Vec3d& world) {
   const View v(cam, width, height);
   const ScreenVertex s = to_screen(v, world);
@@ -374,9 +432,10 @@ Image render_scene(const RenderScene& s, const RenderOptions& o) {
   if (o.camera) {
     cam = *o.camera;
   } else {
-    Vec3d lo, hi;
-    scene_bounds(s, lo, hi);
-    cam = default_camera(lo, hi, static_cast<double>(o.width) / o.height);
+    std::vector<Vec3d> pts;
+    std::vector<double> radii;
+    camera_points(s, pts, radii);
+    cam = fit_camera(pts, radii, static_cast<double>(o.width) / o.height);
   }
   const View v(cam, W, H);
   Buffers b(W, H, o.background);

@@ -68,12 +68,13 @@ std::optional<std::array<double, 3>> project(const Camera& cam, int width, int h
                                              const Vec3d& world);
 
 struct RenderMesh {
-  std::span<const Vec3f> vertices;        // in the mesh's own frame
-  std::span<const Triangle> triangles;
+  std::span<const Vec3f> vertices{};      // in the mesh's own frame
+  std::span<const Triangle> triangles{};
   Mat4 pose = kIdentityPose;              // own frame -> world
   Rgba colour{150, 175, 200, 255};
   float opacity = 0.3f;                   // < 1: drawn over the particles, see-through
   bool outline = true;                    // draw silhouette, rim and crease edges
+  float crease_deg = 35;                  // edges between faces bent more are drawn
 };
 
 struct RenderSphere {
@@ -92,13 +93,23 @@ struct RenderScene {
 
 struct RenderOptions {
   int width = 960, height = 720;
-  std::optional<Camera> camera;   // default: default_camera of the scene's bounds
+  std::optional<Camera> camera;   // default: fit_camera to the scene's camera_points
   float speed_max = 0;            // top of the colour map (m/s); 0: the scene's maximum
   bool colour_bar = true;
   std::string title;              // drawn at the top-left when not empty
   int supersample = 2;
   Rgba background{252, 252, 252, 255};
 };
+
+// The same view direction, fitted to points rather than a box: the target is moved to the
+// middle of what is seen and the distance is the least that shows every point (spheres:
+// centre and radius) with a 6% margin. Tighter than the box fit for real scenes.
+Camera fit_camera(std::span<const Vec3d> points, std::span<const double> radii, double aspect);
+
+// Points worth fitting a camera to: every mesh vertex at its pose, every sphere, and up to
+// `max_particles` particles (evenly strided). Appends to `points` / `radii`.
+void camera_points(const RenderScene& scene, std::vector<Vec3d>& points, std::vector<double>& radii,
+                   std::size_t max_particles = 20000);
 
 // The colour map (viridis) at t in [0, 1] (clamped).
 Rgba speed_colour(float t);

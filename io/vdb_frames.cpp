@@ -169,6 +169,20 @@ void write_frame(const std::filesystem::path& path, const FrameData& f, const Fr
     DECANT_CHECK(!s.name.empty() && !kReserved.count(s.name), "frame '", path.string(), "': solid name '", s.name,
                  "' is empty or reserved (liquid, particle_count, surface, robot_spheres)");
     DECANT_CHECK(names.insert(s.name).second, "frame '", path.string(), "': two solids are named '", s.name, "'");
+    if (s.level_set) {
+      auto given = vdb::gridConstPtrCast<vdb::FloatGrid>(s.level_set);
+      DECANT_CHECK(given, "frame '", path.string(), "': solid '", s.name, "' level_set is a ",
+                   s.level_set->valueType(), " grid, expected a float level set");
+      vdb::math::Transform::Ptr xf = given->transform().copy();
+      xf->postMult(to_vdb(s.pose));
+      // A new grid object sharing the tree: name, metadata and transform are its own.
+      auto placed = vdb::ConstPtrCast<vdb::FloatGrid>(vdb::gridConstPtrCast<vdb::FloatGrid>(
+          given->copyGridReplacingTransform(xf)));
+      placed->setName(s.name);
+      placed->insertMeta("decant_role", vdb::StringMetadata("solid"));
+      grids.push_back(placed);
+      continue;
+    }
     const double sv = o.solid_voxel_size > 0 ? o.solid_voxel_size : o.voxel_size;
     std::vector<vdb::Vec3s> verts;
     verts.reserve(s.vertices.size());

@@ -38,9 +38,19 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
+
+#include <openvdb/version.h>  // light: only to name openvdb::GridBase below
+
+namespace openvdb {
+OPENVDB_USE_VERSION_NAMESPACE
+namespace OPENVDB_VERSION_NAME {
+class GridBase;
+}
+}  // namespace openvdb
 
 namespace decant::io {
 
@@ -49,17 +59,21 @@ using Mat4 = std::array<double, 16>;           // row-major, p_world = M * [p; 1
 using Triangle = std::array<std::int32_t, 3>;
 
 struct FrameParticles {
-  std::span<const Vec3f> position;             // m
-  std::span<const Vec3f> velocity;             // m/s, same length
-  std::span<const std::int64_t> id;            // same length
+  std::span<const Vec3f> position{};           // m
+  std::span<const Vec3f> velocity{};           // m/s, same length
+  std::span<const std::int64_t> id{};          // same length
 };
 
-// A solid (container) as a triangle mesh in its own frame, placed by `pose`.
+// A solid (container) in its own frame, placed by `pose`: either a triangle mesh (closed;
+// voxelized with tools::meshToLevelSet at solid_voxel_size, every call) or, if `level_set`
+// is set, an openvdb::FloatGrid level set already in the solid's frame (the engine's; its
+// tree is shared, not copied, and only the written grid's transform gets the pose).
 struct FrameSolid {
-  std::string name;                            // grid name; not a reserved name above
-  std::span<const Vec3f> vertices;
-  std::span<const Triangle> triangles;
+  std::string name{};                          // grid name; not a reserved name above
+  std::span<const Vec3f> vertices{};
+  std::span<const Triangle> triangles{};
   Mat4 pose{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  std::shared_ptr<const openvdb::GridBase> level_set{};  // optional; must be a FloatGrid
 };
 
 struct FrameSphere {

@@ -2,6 +2,7 @@
 add_library(decant_cli_commands OBJECT
   commands.cpp
   cmd_info.cpp
+  cmd_render.cpp
   cmd_bench.cpp
   progress.cpp
   interrupt.cpp

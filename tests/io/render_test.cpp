@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <filesystem>
 #include <numbers>
@@ -251,19 +252,47 @@ TEST(Render, DefaultCameraFramesTheScene) {
   // Seen from the side and slightly above: the eye is at -y and above the centre.
   EXPECT_LT(cam.eye[1], cam.target[1]);
   EXPECT_GT(cam.eye[2], cam.target[2]);
+
+  // fit_camera (what render_scene uses by default): every point inside, and tight: the
+  // points span at least 80% of the image in width or height (the margin is 6%).
+  std::vector<Vec3d> pts;
+  std::vector<double> radii;
+  camera_points(s, pts, radii);
+  const Camera fit = fit_camera(pts, radii, 4.0 / 3.0);
+  double x0 = 1e9, x1 = -1e9, y0 = 1e9, y1 = -1e9;
+  const double focal = 360 / std::tan(0.5 * fit.fov_y_deg * std::numbers::pi / 180);
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const auto p = project(fit, 960, 720, pts[i]);
+    ASSERT_TRUE(p);
+    const double r = radii[i] * focal / (*p)[2];  // a sphere's radius on screen, about
+    x0 = std::min(x0, (*p)[0] - r);
+    x1 = std::max(x1, (*p)[0] + r);
+    y0 = std::min(y0, (*p)[1] - r);
+    y1 = std::max(y1, (*p)[1] + r);
+  }
+  EXPECT_GE(x0, 0);
+  EXPECT_LE(x1, 960);
+  EXPECT_GE(y0, 0);
+  EXPECT_LE(y1, 720);
+  EXPECT_TRUE(x1 - x0 > 0.8 * 960 || y1 - y0 > 0.8 * 720) << x0 << ".." << x1 << " x " << y0 << ".." << y1;
+  EXPECT_LT(fit.eye[1], fit.target[1]);
 }
 
-// 100k particles at 960x720 with 2x supersampling. The limit is 1.5 s so that a busy
-// shared machine does not fail it; the time is printed (typically far below).
+// 100k particles at 960x720 with 2x supersampling, on one thread. The limit is on CPU time
+// (std::clock: not inflated by other processes on a shared machine) and is 1 s; both CPU
+// and wall time are printed (about 0.2 s on an idle core).
 TEST(Render, HundredThousandParticlesWellUnderASecond) {
   const Pour pour(100000);
   RenderOptions o;
   const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
   const Image img = render_scene(pour.scene(0.0012f), o);
+  const double cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("render of %zu particles at %dx%d: %.3f s\n", pour.p.size(), o.width, o.height, s);
-  RecordProperty("render_seconds", std::to_string(s));
-  EXPECT_LT(s, 1.5);
+  std::printf("render of %zu particles at %dx%d: %.3f s CPU, %.3f s wall\n", pour.p.size(), o.width, o.height,
+              cpu, s);
+  RecordProperty("render_cpu_seconds", std::to_string(cpu));
+  EXPECT_LT(cpu, 1.0);
   EXPECT_EQ(img.width(), 960);
   write_png(picture_dir() / "render_pour_100k.png", img);
 }

@@ -12,6 +12,8 @@
 #include <numeric>
 #include <random>
 
+#include <openvdb/tools/LevelSetSphere.h>
+
 #include "kernels/error.h"
 
 namespace fs = std::filesystem;
@@ -283,4 +285,35 @@ TEST(VdbFrames, Python3OpenvdbReadsCountAndBounds) {
                             frame_path(d, 40).string() + " 3999" + std::string(args).substr(5);
   run(wrong, status);
   EXPECT_NE(status, 0) << wrong;
+}
+
+// A solid handed over as the engine's own level set (a sphere of radius 3 cm in its frame)
+// is written at its pose without re-voxelizing; its mesh comes back centred at the pose.
+TEST(VdbFrames, SolidGivenAsLevelSetIsPlacedByItsPose) {
+  openvdb::initialize();
+  const fs::path d = fresh_dir("levelset");
+  auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(0.03f, openvdb::Vec3f(0, 0, 0), 0.002f);
+  std::vector<FrameSolid> solids(1);
+  solids[0].name = "ball";
+  solids[0].pose = {1, 0, 0, -0.2, 0, 1, 0, 0.1, 0, 0, 1, 0.4, 0, 0, 0, 1};
+  solids[0].level_set = sphere;
+  FrameData f;
+  f.solids = solids;
+  write_frame(frame_path(d, 2), f);
+  const Frame r = read_frame(frame_path(d, 2), {.solid_meshes = true});
+  ASSERT_EQ(r.solids.size(), 1u);
+  double c[3] = {0, 0, 0};
+  float lo = 1e9f, hi = -1e9f;
+  for (const Vec3f& q : r.solids[0].vertices) {
+    for (int k = 0; k < 3; ++k) c[k] += q[k] / r.solids[0].vertices.size();
+    lo = std::min(lo, q[0]);
+    hi = std::max(hi, q[0]);
+  }
+  EXPECT_NEAR(c[0], -0.2, 0.002);  // one voxel
+  EXPECT_NEAR(c[1], 0.1, 0.002);
+  EXPECT_NEAR(c[2], 0.4, 0.002);
+  EXPECT_NEAR(hi - lo, 0.06, 0.004);
+  EXPECT_NEAR(sphere->transform().voxelSize()[0], 0.002, 1e-9);  // the caller's grid is untouched
+  EXPECT_TRUE(sphere->transform().isLinear());
+  EXPECT_NEAR(sphere->transform().indexToWorld(openvdb::Vec3d(0, 0, 0))[0], 0.0, 1e-12);
 }
