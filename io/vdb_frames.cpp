@@ -330,13 +330,15 @@ Frame read_frame(const std::filesystem::path& path, const FrameReadOptions& o) {
   std::vector<std::size_t> order(out.id.size());
   std::iota(order.begin(), order.end(), std::size_t{0});
   std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return out.id[a] < out.id[b]; });
-  Frame sorted = out;
-  for (std::size_t i = 0; i < order.size(); ++i) {
-    sorted.position[i] = out.position[order[i]];
-    sorted.velocity[i] = out.velocity[order[i]];
-    sorted.id[i] = out.id[order[i]];
-  }
-  return sorted;
+  auto permute = [&](auto& v) {
+    std::remove_reference_t<decltype(v)> sorted(v.size());
+    for (std::size_t i = 0; i < order.size(); ++i) sorted[i] = v[order[i]];
+    v.swap(sorted);
+  };
+  permute(out.position);
+  permute(out.velocity);
+  permute(out.id);
+  return out;
 }
 
 std::filesystem::path frame_path(const std::filesystem::path& dir, int step) {
