@@ -366,6 +366,38 @@ Camera fit_camera(std::span<const Vec3d> points, std::span<const double> radii, 
   return cam;
 }
 
+int colour_bar_room() { return colour_bar_width() + 20; }
+int title_room() { return 12 + text_height("0", 2) + 8; }
+
+Camera fit_camera_beside(std::span<const Vec3d> points, std::span<const double> radii, int width, int height,
+                         int reserve_right, int reserve_top) {
+  DECANT_CHECK(reserve_right >= 0 && reserve_right < width / 2 && reserve_top >= 0 && reserve_top < height / 2,
+               "fit_camera_beside: cannot keep ", reserve_right, " of ", width, " columns and ", reserve_top, " of ",
+               height, " rows free");
+  const int w = width - reserve_right, h = height - reserve_top;
+  Camera cam = fit_camera(points, radii, static_cast<double>(w) / h);
+  // Fitted to the full height; step back so that it fills h of the `height` rows.
+  const Vec3d fwd = normalized(sub(cam.target, cam.eye));
+  const Vec3d right = normalized(cross(fwd, cam.up)), up = cross(right, fwd);
+  const double k = static_cast<double>(height) / h;
+  double dist = std::sqrt(dot(sub(cam.target, cam.eye), sub(cam.target, cam.eye)));
+  if (cam.orthographic) {
+    cam.ortho_height *= k;
+  } else {
+    dist *= k;
+    cam.eye = sub(cam.target, mul(fwd, dist));
+    cam.ortho_height *= k;
+  }
+  // Then move eye and target so that the view is centred in the free part.
+  const double per_px = cam.orthographic
+                            ? cam.ortho_height / height
+                            : dist * 2 * std::tan(0.5 * cam.fov_y_deg * std::numbers::pi / 180) / height;
+  const Vec3d shift = add(mul(right, 0.5 * reserve_right * per_px), mul(up, 0.5 * reserve_top * per_px));
+  cam.eye = add(cam.eye, shift);
+  cam.target = add(cam.target, shift);
+  return cam;
+}
+
 void camera_points(const RenderScene& s, std::vector<Vec3d>& points, std::vector<double>& radii,
                    std::size_t max_particles) {
   const std::size_t stride = std::max<std::size_t>(1, s.particles.size() / std::max<std::size_t>(1, max_particles));
@@ -435,7 +467,9 @@ Image render_scene(const RenderScene& s, const RenderOptions& o) {
     std::vector<Vec3d> pts;
     std::vector<double> radii;
     camera_points(s, pts, radii);
-    cam = fit_camera(pts, radii, static_cast<double>(o.width) / o.height);
+    const bool bar = o.colour_bar && !s.speed.empty();
+    cam = fit_camera_beside(pts, radii, o.width, o.height, bar ? std::min(colour_bar_room(), o.width / 2 - 1) : 0,
+                            o.title.empty() ? 0 : std::min(title_room(), o.height / 2 - 1));
   }
   const View v(cam, W, H);
   Buffers b(W, H, o.background);

@@ -93,7 +93,7 @@ struct RenderScene {
 
 struct RenderOptions {
   int width = 960, height = 720;
-  std::optional<Camera> camera;   // default: fit_camera to the scene's camera_points
+  std::optional<Camera> camera;   // default: fit_camera_beside the colour bar, to camera_points
   float speed_max = 0;            // top of the colour map (m/s); 0: the scene's maximum
   bool colour_bar = true;
   std::string title;              // drawn at the top-left when not empty
@@ -105,6 +105,15 @@ struct RenderOptions {
 // middle of what is seen and the distance is the least that shows every point (spheres:
 // centre and radius) with a 6% margin. Tighter than the box fit for real scenes.
 Camera fit_camera(std::span<const Vec3d> points, std::span<const double> radii, double aspect);
+
+// fit_camera for a width x height picture whose rightmost `reserve_right` columns and top
+// `reserve_top` rows are kept free (colour bar, title): the scene is fitted to the rest and
+// centred in it.
+Camera fit_camera_beside(std::span<const Vec3d> points, std::span<const double> radii, int width, int height,
+                         int reserve_right, int reserve_top = 0);
+// The columns render_scene's colour bar takes at the right edge, the rows its title takes.
+int colour_bar_room();
+int title_room();
 
 // Points worth fitting a camera to: every mesh vertex at its pose, every sphere, and up to
 // `max_particles` particles (evenly strided). Appends to `points` / `radii`.

@@ -146,7 +146,9 @@ int run_render(const RenderArgs& a) {
     if (radius <= 0 && f.voxel_size > 0) radius = float(0.3 * f.voxel_size);
   }
   if (!(vmax > 0)) vmax = 1;
-  const io::Camera cam = io::fit_camera(fit_points, fit_radii, double(a.width) / a.height);
+  const io::Camera cam = io::fit_camera_beside(fit_points, fit_radii, a.width, a.height,
+                                               std::min(io::colour_bar_room(), a.width / 2 - 1),
+                                               std::min(io::title_room(), a.height / 2 - 1));
   const int sw = 400, sh = 360;
   const io::Camera strip_cam = io::fit_camera(fit_points, fit_radii, double(sw) / sh);
   const Renderer r(vmax, radius);
