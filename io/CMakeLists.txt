@@ -16,4 +16,4 @@ target_link_libraries(decant_io
   PRIVATE decant_warnings urdfdom::urdfdom_model spdlog::spdlog
           tinyobjloader::tinyobjloader_double)
 # Trajectory optimization records as JSON (issue 6).
-target_sources(decant_io PRIVATE solve_record_io.cpp)
+target_sources(decant_io PRIVATE solve_record_io.cpp plan_record_io.cpp)

@@ -3,6 +3,7 @@ decant_add_test_executable(decant_planner_tests
     trajectory_test.cpp
     streamline_analysis_test.cpp
     guidance_test.cpp
+    planning_loop_test.cpp
     robot_model_test.cpp
     container_analysis_test.cpp
   LIBS decant_planner)
