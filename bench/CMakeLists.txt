@@ -9,3 +9,6 @@ target_link_libraries(decant_engine_bench PRIVATE decant_engine benchmark::bench
 add_executable(decant_planner_bench planner_bench.cpp)
 target_link_libraries(decant_planner_bench PRIVATE decant_io decant_planner benchmark::benchmark decant_warnings)
 target_compile_definitions(decant_planner_bench PRIVATE DECANT_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
+# The implicit viscosity solve: PCG iterations and time against mu and voxel size (issue 4).
+add_executable(decant_viscosity_bench viscosity_bench.cpp)
+target_link_libraries(decant_viscosity_bench PRIVATE decant_engine benchmark::benchmark decant_warnings)

@@ -10,6 +10,7 @@ add_library(decant_kernels
   solids.cpp
   sparse_grid.cpp
   transfer.cpp
+  viscosity_solve.cpp
 )
 target_include_directories(decant_kernels PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(decant_kernels

@@ -108,8 +108,8 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
                "solve_viscosity: viscosity_cell must be empty or hold ", nc, " values, got ", prm.viscosity_cell.size());
   DECANT_CHECK(!prm.weight || ((*prm.weight)[0].size() == nc && (*prm.weight)[1].size() == nc && (*prm.weight)[2].size() == nc),
                "solve_viscosity: expected face weights for ", nc, " cells");
-  DECANT_CHECK(prm.h > 0 && prm.dt >= 0 && prm.density > 0 && prm.full_weight > 0,
-               "solve_viscosity: expected h > 0, dt >= 0, density > 0, full_weight > 0, got h ", prm.h, ", dt ", prm.dt,
+  DECANT_CHECK(prm.h > 0 && prm.dt >= 0 && prm.density > 0 && prm.full_weight >= 0,
+               "solve_viscosity: expected h > 0, dt >= 0, density > 0, full_weight >= 0, got h ", prm.h, ", dt ", prm.dt,
                ", density ", prm.density, ", full_weight ", prm.full_weight);
   topo_ = &topo;
   const double h = prm.h, kappa = prm.dt / (prm.density * h * h);
@@ -266,6 +266,33 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       std::fill_n(Te_[a].begin() + static_cast<long>(k * kNc), kNc, 0.0);
     }
   }
+  // The weight of a full face (particles' mass per face volume), for masses from weights.
+  double full_weight = prm.full_weight;
+  if (prm.weight && full_weight <= 0) {
+    std::vector<double> wsum(nr, 0.0), wcount(nr, 0.0);
+    for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+      for (std::size_t k = k0; k < k1; ++k) {
+        const std::size_t b = rel_blocks_[k];
+        for (int l = 0; l < kBlockVoxels; ++l) {
+          const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
+          if (!(phi_eff_[i] <= -0.5 * h)) continue;
+          const Int3 lc = local_coord(l);
+          for (int a = 0; a < 3; ++a) {
+            const long lo = step_slot(slot_nbr_, k, lc, a, -1);
+            if (lo < 0 || !(phi_eff_[static_cast<std::size_t>(lo)] <= -0.5 * h) || kind_[static_cast<std::size_t>(a)][i] == 1) continue;
+            wsum[k] += (*prm.weight)[static_cast<std::size_t>(a)][c];
+            wcount[k] += 1;
+          }
+        }
+      }
+    });
+    double sw = 0, sc = 0;
+    for (std::size_t k = 0; k < nr; ++k) {
+      sw += wsum[k];
+      sc += wcount[k];
+    }
+    full_weight = sc > 0 && sw > 0 ? sw / sc : 8.0;
+  }
   // 4. Unknowns: open faces with liquid mass or a stressed control volume beside them,
   // numbered by block, voxel, axis.
   std::vector<uint32_t> count(nr + 1, 0);
@@ -320,7 +347,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           const long lo = step_slot(slot_nbr_, k, lc, a, -1);
           row_nbr_[3 * r] = static_cast<int32_t>(lo);
           const double vf = liquid_fraction(0.5 * (pe(lo) + pe(static_cast<long>(i))), h);
-          const double m = prm.weight ? (*prm.weight)[ax][c] / prm.full_weight : vf;
+          const double m = prm.weight ? (*prm.weight)[ax][c] / full_weight : vf;
           double d = std::max(m, opt.min_mass);
           mass_[r] = d;
           d += wc_[i] + (lo >= 0 ? wc_[static_cast<std::size_t>(lo)] : 0.0f);

@@ -63,7 +63,9 @@ struct ViscosityParams {
   // from phi: the measure in which FLIP's grid-to-particle update sees momentum, so the
   // solve conserves the particles' linear and angular momentum, not a grid proxy of it.
   const FaceArrays* weight = nullptr;
-  double full_weight = 8.0;  // weight sum of a face inside the liquid (particles per cell)
+  // Weight sum of a face inside the liquid (~ particles per cell). 0: measured, as the mean
+  // weight of the faces whose two cells are deep in the liquid (phi <= -h/2); 8 if none.
+  double full_weight = 0.0;
 };
 
 struct ViscosityOptions {

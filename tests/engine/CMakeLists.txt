@@ -3,4 +3,5 @@ decant_add_test_executable(decant_engine_tests
     version_test.cpp
     simulator_test.cpp
     moving_solids_test.cpp
+    viscosity_test.cpp
   LIBS decant_engine)

@@ -5,4 +5,5 @@ decant_add_test_executable(decant_kernels_tests
     pressure_test.cpp
     solids_test.cpp
     transfer_test.cpp
+    viscosity_solve_test.cpp
   LIBS decant_kernels)

@@ -380,6 +380,25 @@ TEST(ViscositySolve, SolveConservesLinearAndAngularMomentum) {
   for (std::size_t r2 = 0; r2 < s.unknowns(); ++r2) scale += s.mass()[r2];
   scale *= w.norm() * 0.23;
   for (int k = 0; k < 6; ++k) EXPECT_NEAR(m1[static_cast<std::size_t>(k)], m0[static_cast<std::size_t>(k)], 1e-8 * scale) << k;
+
+  // Masses from particle weights (the engine's measure): weights 8 +- 2 on every face; the
+  // measured full weight is their mean deep in the liquid (~8), and the same conservation
+  // holds in the weight measure.
+  FaceArrays weight;
+  std::uniform_real_distribution<float> dw(6.0f, 10.0f);
+  for (auto& a : weight) {
+    a.resize(g.topo.num_cells());
+    for (float& x : a) x = dw(rng);
+  }
+  p.weight = &weight;
+  s.build(g.topo, p, g.phi, g.fraction, {});
+  const std::size_t probe = s.unknowns() / 2;
+  const double w_probe = weight[static_cast<std::size_t>(s.row_axis(probe))][s.row_cell(probe)];
+  EXPECT_NEAR(s.mass()[probe] * 8.0 / w_probe, 1.0, 0.05);  // full weight within 5% of the mean 8
+  const auto w0 = moments();
+  solve_viscosity(g.topo, p, g.phi, g.fraction, g.u_solid, g.u, o, s);
+  const auto w1 = moments();
+  for (int k = 0; k < 6; ++k) EXPECT_NEAR(w1[static_cast<std::size_t>(k)], w0[static_cast<std::size_t>(k)], 1e-8 * scale) << k;
 }
 
 // Per-particle viscosity reaches the cells as the mean over each cell's 27-neighbourhood:
