@@ -6,7 +6,10 @@
 
 #include <cmath>
 #include <cstring>
+#include <atomic>
 #include <exception>
+#include <filesystem>
+#include <functional>
 #include <memory>
 #include <new>
 #include <string>
@@ -17,6 +20,11 @@
 #include "engine/fluid_state.h"
 #include "engine/simulator.h"
 #include "engine/version.h"
+#include "io/plan_record_io.h"
+#include "io/scene.h"
+#include "io/scene_to_liquid.h"
+#include "io/scene_to_problem.h"
+#include "planner/planning_loop.h"
 #include "kernels/error.h"
 #include "kernels/level_set.h"
 #include "kernels/seed.h"
@@ -293,5 +301,246 @@ extern "C" decant_status decant_simulator_stats(decant_simulator* s, decant_step
   out->pressure_residual = st.stats.pressure_residual;
   out->max_speed = st.stats.max_speed;
   out->seconds = st.stats.seconds;
+  return DECANT_OK;
+}
+
+// ---------------------------------------------------------------------------------------
+// scenes, the simulator of a scene, the planner
+
+
+struct decant_scene {
+  decant_context* ctx = nullptr;
+  std::unique_ptr<io::Scene> scene;
+};
+
+struct decant_plan {
+  decant_context* ctx = nullptr;
+  planner::PlanResult result;
+  std::string json;
+  bool cancelled = false;
+};
+
+namespace {
+
+decant_status make_scene(decant_context* ctx, decant_scene** out, const std::function<io::Scene()>& load) {
+  return guarded(ctx, [&] {
+    auto s = std::make_unique<decant_scene>();
+    s->ctx = ctx;
+    try {
+      s->scene = std::make_unique<io::Scene>(load());
+    } catch (const io::SceneError& e) {
+      return capi::fail(ctx, DECANT_ERROR_INPUT, e.what());
+    }
+    *out = s.release();
+    return DECANT_OK;
+  });
+}
+
+}  // namespace
+
+extern "C" decant_status decant_scene_load_file(decant_context* ctx, const char* path, decant_scene** out) {
+  if (!ctx) return DECANT_ERROR_NULL_ARGUMENT;
+  if (!path || !out) return capi::fail(ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_scene_load_file: path and out must not be NULL");
+  *out = nullptr;
+  return make_scene(ctx, out, [&] { return io::load_scene(path); });
+}
+
+extern "C" decant_status decant_scene_load_json(decant_context* ctx, const char* json, const char* base_dir,
+                                                decant_scene** out) {
+  if (!ctx) return DECANT_ERROR_NULL_ARGUMENT;
+  if (!json || !out) return capi::fail(ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_scene_load_json: json and out must not be NULL");
+  *out = nullptr;
+  const std::filesystem::path base = base_dir ? std::filesystem::path(base_dir) : std::filesystem::current_path();
+  return make_scene(ctx, out, [&] { return io::parse_scene(json, base / "<json string>"); });
+}
+
+extern "C" void decant_scene_destroy(decant_scene* scene) { delete scene; }
+
+extern "C" decant_status decant_simulator_create(decant_context* ctx, const decant_scene* scene, decant_simulator** out) {
+  if (!ctx) return DECANT_ERROR_NULL_ARGUMENT;
+  if (!scene || !out) return capi::fail(ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_simulator_create: scene and out must not be NULL");
+  *out = nullptr;
+  return guarded(ctx, [&] {
+    // The robot holds the source at its start configuration q_1.
+    const planner::PouringProblem problem = io::scene_to_problem(*scene->scene);
+    const planner::LiquidSetup liquid = io::scene_to_liquid(*scene->scene);
+    planner::Trajectory still = planner::Trajectory::constant(problem.q1, 0.0, problem.dt, problem.robot.dof_names());
+    const kernels::Pose pose = planner::container_poses(problem, still).front();
+    auto model = std::make_shared<engine::FluidModel>(*liquid.model);
+    model->solids[liquid.source_solid].poses = {pose};
+    std::vector<kernels::Vec3f> pos(liquid.particles.size());
+    for (std::size_t j = 0; j < pos.size(); ++j) {
+      const auto& p = liquid.particles[j];
+      const Eigen::Vector3d w = pose.to_world(Eigen::Vector3d(p.x, p.y, p.z));
+      pos[j] = {float(w.x()), float(w.y()), float(w.z())};
+    }
+    auto s = std::make_unique<decant_simulator>();
+    s->ctx = ctx;
+    auto state = engine::make_state(*model, std::move(pos));
+    s->sim = std::make_unique<engine::Simulator>(model, std::move(state));
+    *out = s.release();
+    return DECANT_OK;
+  });
+}
+
+extern "C" decant_status decant_plan_options_default(decant_plan_options* o) {
+  if (!o) return DECANT_ERROR_NULL_ARGUMENT;
+  *o = decant_plan_options{};
+  o->max_iterations = -1;
+  return DECANT_OK;
+}
+
+extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene* scene,
+                                         const decant_plan_options* options, decant_plan** out) {
+  if (!ctx) return DECANT_ERROR_NULL_ARGUMENT;
+  if (!scene || !out) return capi::fail(ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_plan_run: scene and out must not be NULL");
+  *out = nullptr;
+  decant_plan_options o;
+  decant_plan_options_default(&o);
+  if (options) o = *options;
+  auto plan = std::make_unique<decant_plan>();
+  plan->ctx = ctx;
+  const decant_status st = guarded(ctx, [&] {
+    const io::Scene& sc = *scene->scene;
+    planner::PouringProblem problem = io::scene_to_problem(sc);
+    planner::LoopOptions lo;
+    lo.max_iterations = o.init_only ? 0 : (o.max_iterations >= 0 ? o.max_iterations : sc.planner.max_iterations);
+    lo.stop_delta = sc.planner.stop_epsilon;
+    lo.streamline.window = sc.planner.window;
+    lo.streamline.epsilon = sc.planner.fit_epsilon;
+    std::atomic<bool> cancel{false};
+    lo.cancel = &cancel;
+    lo.progress = [&](const planner::PassProgress& p) {
+      if (o.cancel && *o.cancel) cancel.store(true);
+      if (o.progress) o.progress(p.label.c_str(), p.done, p.total, o.user);
+    };
+    capi::in_arena(ctx, [&] {
+      if (o.init_only) {
+        planner::InitializationResult init = planner::initialize(problem);
+        planner::LoopIteration a, b;
+        a.k = 1;
+        a.trajectory = init.q_c1;
+        a.solve = init.pass1;
+        a.energies = init.pass1.terms;
+        plan->result.iterations.push_back(a);
+        if (init.pass2_run) {
+          b.k = 2;
+          b.trajectory = init.q_c2;
+          b.solve = init.pass2;
+          b.energies = init.pass2.terms;
+          plan->result.iterations.push_back(b);
+        }
+        plan->result.feasible = init.feasible;
+        plan->result.infeasible = init.infeasible;
+        plan->result.final_trajectory = init.pass2_run ? init.q_c2 : init.q_c1;
+      } else {
+        const planner::LiquidSetup liquid = io::scene_to_liquid(sc);
+        try {
+          plan->result = planner::plan(problem, liquid, lo);
+        } catch (const Cancelled&) {
+          plan->cancelled = true;
+          throw;
+        }
+      }
+    });
+    plan->json = io::plan_to_json(plan->result).dump(1);
+    if (!plan->result.feasible)
+      return capi::fail(ctx, DECANT_ERROR_INFEASIBLE, "infeasible: " + plan->result.infeasible);
+    return DECANT_OK;
+  });
+  if (st == DECANT_OK || st == DECANT_ERROR_INFEASIBLE || st == DECANT_ERROR_CANCELLED) {
+    if (plan->json.empty()) plan->json = io::plan_to_json(plan->result).dump(1);
+    *out = plan.release();
+  }
+  return st;
+}
+
+extern "C" void decant_plan_destroy(decant_plan* plan) { delete plan; }
+
+namespace {
+decant_status check_plan(decant_plan* p, const void* arg, const char* fn) {
+  if (!p) return DECANT_ERROR_NULL_ARGUMENT;
+  if (!arg) return capi::fail(p->ctx, DECANT_ERROR_NULL_ARGUMENT, std::string(fn) + ": output pointer is NULL");
+  return DECANT_OK;
+}
+}  // namespace
+
+extern "C" decant_status decant_plan_trajectory_size(decant_plan* p, size_t* rows, size_t* dofs, double* dt) {
+  if (auto s = check_plan(p, rows && dofs && dt ? rows : nullptr, "decant_plan_trajectory_size"); s != DECANT_OK) return s;
+  const auto& t = p->result.final_trajectory;
+  *rows = static_cast<size_t>(t.steps());
+  *dofs = static_cast<size_t>(t.dofs());
+  *dt = t.dt;
+  return DECANT_OK;
+}
+
+extern "C" decant_status decant_plan_trajectory(decant_plan* p, double* q, size_t capacity) {
+  if (auto s = check_plan(p, q, "decant_plan_trajectory"); s != DECANT_OK) return s;
+  const auto& t = p->result.final_trajectory;
+  const size_t need = static_cast<size_t>(t.steps()) * static_cast<size_t>(t.dofs());
+  if (capacity < need)
+    return capi::fail(p->ctx, DECANT_ERROR_BUFFER_TOO_SMALL, "decant_plan_trajectory: buffer holds " +
+                                                                 std::to_string(capacity) + " values, " +
+                                                                 std::to_string(need) + " needed");
+  for (int i = 0; i < t.steps(); ++i)
+    for (int d = 0; d < t.dofs(); ++d) q[static_cast<size_t>(i) * t.dofs() + d] = t.q(i, d);
+  return DECANT_OK;
+}
+
+extern "C" decant_status decant_plan_joint_name(decant_plan* p, size_t dof, const char** name) {
+  if (auto s = check_plan(p, name, "decant_plan_joint_name"); s != DECANT_OK) return s;
+  const auto& names = p->result.final_trajectory.joint_names;
+  if (dof >= names.size())
+    return capi::fail(p->ctx, DECANT_ERROR_INVALID_ARGUMENT,
+                      "decant_plan_joint_name: joint " + std::to_string(dof) + " of " + std::to_string(names.size()));
+  *name = names[dof].c_str();
+  return DECANT_OK;
+}
+
+extern "C" decant_status decant_plan_iteration_count(decant_plan* p, size_t* count) {
+  if (auto s = check_plan(p, count, "decant_plan_iteration_count"); s != DECANT_OK) return s;
+  *count = p->result.iterations.size();
+  return DECANT_OK;
+}
+
+static void fill_outcome(const planner::Outcome& o, decant_outcome* out) {
+  out->in_target = o.in_target;
+  out->in_source = o.in_source;
+  out->spilled = o.spilled;
+  out->particles = o.particles;
+}
+
+extern "C" decant_status decant_plan_iteration(decant_plan* p, size_t index, decant_iteration* out) {
+  if (auto s = check_plan(p, out, "decant_plan_iteration"); s != DECANT_OK) return s;
+  if (index >= p->result.iterations.size())
+    return capi::fail(p->ctx, DECANT_ERROR_INVALID_ARGUMENT, "decant_plan_iteration: index " + std::to_string(index) +
+                                                                 " of " + std::to_string(p->result.iterations.size()));
+  const planner::LoopIteration& it = p->result.iterations[index];
+  *out = decant_iteration{};
+  out->k = it.k;
+  out->delta_q = it.delta_q;
+  out->simulated = it.simulated ? 1 : 0;
+  fill_outcome(it.pass.outcome, &out->outcome);
+  out->seconds_simulate = it.pass.simulate_seconds;
+  out->seconds_analyse = it.pass.analyse_seconds;
+  out->seconds_optimize = it.optimize_seconds;
+  out->seconds_wall = it.wall_seconds;
+  out->busy_cores = it.busy_cores;
+  for (const auto& t : it.energies) out->energy_total += t.value;
+  out->feasible = it.solve.feasible ? 1 : 0;
+  return DECANT_OK;
+}
+
+extern "C" decant_status decant_plan_outcome(decant_plan* p, decant_outcome* out) {
+  if (auto s = check_plan(p, out, "decant_plan_outcome"); s != DECANT_OK) return s;
+  if (p->result.iterations.empty() || !p->result.iterations.back().simulated)
+    return capi::fail(p->ctx, DECANT_ERROR_INVALID_STATE, "decant_plan_outcome: no trajectory of this plan was simulated (init_only?)");
+  fill_outcome(p->result.final_outcome, out);
+  return DECANT_OK;
+}
+
+extern "C" decant_status decant_plan_record_json(decant_plan* p, const char** json) {
+  if (auto s = check_plan(p, json, "decant_plan_record_json"); s != DECANT_OK) return s;
+  *json = p->json.c_str();
   return DECANT_OK;
 }
