@@ -162,6 +162,7 @@ int ObstacleClearance::count(const TrajectoryKinematics& kin) const {
 }
 double ObstacleClearance::value(const TrajectoryKinematics& kin, int i, int j) const {
   const PouringProblem& pb = kin.problem();
+  if (!kin.sphere_moves(j)) return kNone;  // see TrajectoryKinematics::sphere_moves
   return pb.safety_margin + pb.spheres.spheres[j].radius - kin.distance(i, j);
 }
 void ObstacleClearance::gradient(const TrajectoryKinematics& kin, int i, int j, double* own,

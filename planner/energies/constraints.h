@@ -105,7 +105,8 @@ class PositionLimits final : public ConstraintFamily {
   std::string describe(const TrajectoryKinematics& kin, int j) const override;
 };
 
-// d(x_ik) ≥ r_k + ε for every sphere (static obstacles), unit m, scaled by 1 cm, β = 1 mm.
+// d(x_ik) ≥ r_k + ε for every sphere that the chain moves (static obstacles), unit m,
+// scaled by 1 cm, β = 1 mm.
 class ObstacleClearance final : public ConstraintFamily {
  public:
   ObstacleClearance();

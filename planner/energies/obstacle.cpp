@@ -60,6 +60,7 @@ double ObstacleEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd
       double e = 0.0;
       if (part_ == Part::Static) {
         for (int k = 0; k < ns; ++k) {
+          if (!kin.sphere_moves(k)) continue;  // the scene's clearance, not the trajectory's
           const double d = kin.distance(i, k);
           const double h = eps + spheres[k].radius - d;
           if (!(h > 0)) continue;

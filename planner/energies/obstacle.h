@@ -2,7 +2,8 @@
 // @brief c_obs (paper §3.2): static obstacles through the distance field, self-collision
 //        through sphere pairs, with the safety margin ε and the velocity weighting ‖ẋ‖.
 //
-//   static: Σ_{i=1}^{N-1} Σ_k max(ε + r_k − d(x_ik), 0) · ‖ẋ_ik‖_δ
+//   static: Σ_{i=1}^{N-1} Σ_k max(ε + r_k − d(x_ik), 0) · ‖ẋ_ik‖_δ   (k: spheres the chain
+//           moves; a base sphere's clearance is the scene's: TrajectoryKinematics::sphere_moves)
 //   self:   Σ_{i=1}^{N-1} Σ_{(a,b)∈pairs} max(ε + r_a + r_b − ‖x_ia − x_ib‖, 0) · (‖ẋ_ia‖_δ + ‖ẋ_ib‖_δ)
 //
 // ẋ_ik = (x_ik − x_{i−1,k})/Δt (backward difference; its dependence on row i−1 is

@@ -37,6 +37,10 @@ class TrajectoryKinematics {
   int spheres() const { return s_; }
 
   const Eigen::Vector3d& centre(int i, int k) const { return centre_[idx(i, k)]; }
+  // False for a sphere on a link that no chain joint moves (e.g. the base): its clearance
+  // from the static obstacles is the scene's, not the trajectory's, so c_obs and the
+  // clearance constraint leave it out (a robot base may stand on the table).
+  bool sphere_moves(int k) const { return !sphere_dofs_[k].empty(); }
   // d(x_ik) of problem().field (+inf without a field), without its gradient.
   double distance(int i, int k) const { return distance_[idx(i, k)]; }
   // out[d] += f · J_ik.col(d) for every dof d (J_ik = ∂x_ik/∂q_i, 3 × D): the gradient

@@ -16,11 +16,22 @@ using planner::InitializationResult;
 using planner::PouringProblem;
 
 // Checks a trajectory against the requirements with FK of its own (not the
-// optimizer's constraint code); returns the minimum clearance (m) beyond ε found.
+// optimizer's constraint code); returns the minimum clearance (m) beyond ε found. Spheres
+// on links that no joint moves (the base) are the scene's business and are skipped.
 double expect_feasible(const PouringProblem& p, const planner::Trajectory& t) {
   EXPECT_EQ(t.steps(), p.steps());
   EXPECT_EQ(t.q.row(0), p.q1.transpose()) << "must start at q_1";
   planner::RobotData data(p.robot);
+  std::vector<bool> moves;
+  for (const auto& s : p.spheres.spheres) {
+    bool m = false;
+    for (int l = s.link; p.robot.links[l].parent_joint >= 0;) {
+      const auto& j = p.robot.joints[p.robot.links[l].parent_joint];
+      m = m || j.dof >= 0;
+      l = j.parent_link;
+    }
+    moves.push_back(m);
+  }
   double min_slack = 1e9;
   int bad = 0;
   for (int i = 0; i < t.steps(); ++i) {
@@ -32,6 +43,7 @@ double expect_feasible(const PouringProblem& p, const planner::Trajectory& t) {
     std::vector<Eigen::Vector3d> x;
     for (const auto& s : p.spheres.spheres) x.push_back(data.link_pose[s.link] * s.centre);
     for (std::size_t k = 0; k < x.size(); ++k) {
+      if (!moves[k]) continue;  // on a link no joint moves (the base): the scene's clearance
       const double slack = p.field->distance(x[k]) - p.spheres.spheres[k].radius - p.safety_margin;
       min_slack = std::min(min_slack, slack);
       bad += slack < 0;
