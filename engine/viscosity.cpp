@@ -4,15 +4,20 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+
 #include "kernels/viscosity_solve.h"
 
 namespace decant::engine {
 namespace {
 
-// The solve's buffers are reused between substeps when FluidState holds them (a field
-// `kernels::ViscositySystem viscosity_ws;`, written by kViscosity): on the dam break at
-// 0.04 m that is the difference between ~18 ms and ~90 ms per solve (first-touch page
-// faults of ~12 MB). Until the field exists they are allocated per call.
+// The solve's buffers (~120 bytes per cell near the liquid) are reused between substeps:
+// allocated afresh each substep, their first-touch page faults cost more than the solve
+// (dam break at 0.04 m, 2 threads: ~115 ms against ~18 ms per substep). They belong in
+// FluidState (a field `kernels::ViscositySystem viscosity_ws;`, written by kViscosity),
+// which is used as soon as it exists. Until then each thread that runs the node keeps one
+// set (scratch only: every value is rebuilt by each solve, so results do not depend on
+// it), dropped when a much smaller topology comes (memory follows the current scene).
 template <class State>
 kernels::ViscosityResult solve(const kernels::ViscosityParams& p, State& state, bool threaded) {
   const kernels::ViscosityOptions opt;
@@ -20,7 +25,11 @@ kernels::ViscosityResult solve(const kernels::ViscosityParams& p, State& state, 
     return kernels::solve_viscosity(state.topology, p, state.phi, state.fraction, state.u_solid, state.u, opt,
                                     state.viscosity_ws, threaded);
   } else {
-    kernels::ViscositySystem ws;
+    thread_local kernels::ViscositySystem ws;
+    thread_local std::size_t cells = 0;
+    const std::size_t now = state.topology.num_cells();
+    if (4 * now < cells) ws = kernels::ViscositySystem{};
+    cells = std::max(cells / 2, now);
     return kernels::solve_viscosity(state.topology, p, state.phi, state.fraction, state.u_solid, state.u, opt, ws,
                                     threaded);
   }
