@@ -108,7 +108,8 @@ struct Simulator::Graph {
   // The substep being run (set by run_substep before the graph is started).
   double dt = 0;
   int substep = 0;
-  kernels::SolidSet solids;
+  kernels::SolidSet solids;        // at the end of the substep: push-out
+  kernels::SolidSet solids_begin;  // at its start, where the particles are: the pressure's solids
   StepStats* stats = nullptr;
 };
 
@@ -176,7 +177,7 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     kernels::bin_particles(S.topology, h, S.position, S.velocity, S.bins, thr);
   });
   auto* fractions = make(Node::kSolidFractions, [this, &S, h, thr, faces_finite] {
-    kernels::solid_face_fractions(S.topology, h, graph_->solids, S.fraction, S.u_solid, thr);
+    kernels::solid_face_fractions(S.topology, h, graph_->solids_begin, S.fraction, S.u_solid, thr);
     faces_finite(S.fraction, "solid face fractions", Node::kSolidFractions);
     faces_finite(S.u_solid, "solid face velocities", Node::kSolidFractions);
   });
@@ -329,7 +330,7 @@ void Simulator::flush() {
   if (e) std::rethrow_exception(e);
 }
 
-void Simulator::run_substep(double dt, double s_end, const std::vector<kernels::RigidMotion>& motions) {
+void Simulator::run_substep(double dt, double s_begin, double s_end, const std::vector<kernels::RigidMotion>& motions) {
   Graph& G = *graph_;
   G.dt = dt;
   G.solids.walls.enabled = model_->domain.has_value();
@@ -338,8 +339,11 @@ void Simulator::run_substep(double dt, double s_end, const std::vector<kernels::
     G.solids.walls.hi = model_->domain->max();
   }
   G.solids.solids.clear();
-  for (std::size_t k = 0; k < motions.size(); ++k)
+  G.solids_begin = G.solids;
+  for (std::size_t k = 0; k < motions.size(); ++k) {
     G.solids.solids.push_back(kernels::SolidInstance::make(*model_->solids[k].level_set, motions[k], s_end));
+    G.solids_begin.solids.push_back(kernels::SolidInstance::make(*model_->solids[k].level_set, motions[k], s_begin));
+  }
   G.nodes.front()->try_put(flow::continue_msg());
   G.steps.wait_for_all();  // rethrows a node's exception
   G.stats->active_voxels = std::max(G.stats->active_voxels, state_.topology.active_voxels());
@@ -389,7 +393,7 @@ const StepStats& Simulator::step() {
     DECANT_CHECK(st.substeps < m.max_substeps, "liquid simulation: step ", st.step, " needs more than ",
                  m.max_substeps, " substeps (max particle speed ", vmax, " m/s at CFL ", m.cfl, ")");
     G.substep = st.substeps;
-    run_substep(dt, (t + dt) / T, motions);
+    run_substep(dt, t / T, (t + dt) / T, motions);
     st.min_substep_dt = std::min(st.min_substep_dt, dt);
     ++st.substeps;
     t += dt;

@@ -78,6 +78,7 @@ int run_dambreak(const DamBreakOptions& o) {
   j["voxel"] = o.voxel;
   j["steps"] = o.steps;
   j["pressure_residual"] = median(res);
+  j["viscosity"] = scene.model->viscosity;
   j["state_bytes_per_particle"] = static_cast<double>(state_bytes) / static_cast<double>(particles);
   for (int k = 0; k < engine::kNodeCount; ++k)
     j["node_ms"][engine::node_name(static_cast<engine::Node>(k))] = median(node_ms[static_cast<std::size_t>(k)]);
