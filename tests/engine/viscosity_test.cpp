@@ -81,9 +81,9 @@ double spinning_ball(double mu, double h) {
 }  // namespace
 
 // Rigid rotation has no viscous stress, so mu = 0.5 Pa s must not brake the spinning
-// ball beyond what the inviscid engine loses (FLIP/PIC transfers: 9% in 1 s at this
+// ball beyond what the inviscid engine loses (FLIP/PIC transfers: 8% in 1 s at this
 // coarse h = 0.04 m). Bound: the viscous ball keeps >= 95% of the inviscid ball's angular
-// momentum (measured 96.6%; a per-component Laplacian with a free surface, or a wrong
+// momentum (measured 98.8%; a per-component Laplacian with a free surface, or a wrong
 // strain, brakes the rim's shear layer every step and loses far more).
 TEST(SceneViscosity, RotationIsNotBrakedByViscosity) {
   const double inviscid = spinning_ball(0.0, 0.04), viscous = spinning_ball(0.5, 0.04);
@@ -92,7 +92,7 @@ TEST(SceneViscosity, RotationIsNotBrakedByViscosity) {
 }
 
 // The bound: >= 95% of the angular momentum after 1 s at mu = 0.5 Pa s, absolute
-// (FLIP's own loss included), at h = 0.016 m (measured 0.955; 0.946 at h = 0.02, where FLIP alone loses 3.3%). Slow: ~65k particles for 100 steps.
+// (FLIP's own loss included), at h = 0.016 m (measured 0.977; at h = 0.02 an earlier engine gave 0.946, FLIP alone losing 3.3%). Slow: ~65k particles for 100 steps.
 TEST(SlowViscosity, RigidRotationKeepsAngularMomentum) {
   const double viscous = spinning_ball(0.5, 0.016);
   std::printf("rotation, h 0.016: L(1 s)/L(0) mu 0.5 %.4f\n", viscous);
