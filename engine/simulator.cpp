@@ -272,6 +272,7 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
 
   G.frame_out = std::make_unique<flow::broadcast_node<std::shared_ptr<const Frame>>>(G.sinks);
   G.frame = std::make_unique<flow::continue_node<flow::continue_msg>>(G.steps, [this](const flow::continue_msg&) {
+    if (graph_->sink_nodes.empty()) return;  // nobody to copy the particles for
     const auto t0 = Clock::now();
     auto f = std::make_shared<Frame>();
     f->step = state_.step - 1;

@@ -2,7 +2,7 @@
 // is a sub-subcommand registered in add_bench_command (a later issue adds `bench paper`
 // with one more add_benchmark call).
 #include <sys/resource.h>
-#include <tbb/task_arena.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -74,7 +74,7 @@ int run_dambreak(const DamBreakOptions& o) {
   j["tolerance"] = scene.model->pressure_tolerance;
   j["active_voxels"] = median(act);
   j["peak_rss_bytes"] = peak_rss_bytes();
-  j["threads"] = tbb::this_task_arena::max_concurrency();
+  j["threads"] = static_cast<int>(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
   j["voxel"] = o.voxel;
   j["steps"] = o.steps;
   j["pressure_residual"] = median(res);
