@@ -10,7 +10,9 @@
 //
 // Why hand-written: OpenVDB's generic point tools were measured too slow for the per-step
 // path on this machine (points::rasterizeTrilinear 21-30 ms and tools::ParticlesToLevelSet
-// 135 ms for 105k particles); these leaf-local gathers take a few ms.
+// 135 ms for 105k particles); these leaf-local gathers measured, in the dam break at 105k
+// particles on 2 threads (decant bench dambreak, node_ms): P2G with its velocity
+// extrapolation 10-11 ms, liquid level set 3.5-4.8 ms, G2P 6.7 ms, advection 6.7 ms.
 #pragma once
 
 #include <array>
