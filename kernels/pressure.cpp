@@ -179,8 +179,11 @@ bool coarsen(std::vector<Level>& levels, std::size_t fine, bool threaded) {
   return true;
 }
 
-void vcycle(std::vector<Level>& levels, std::size_t l, std::size_t nlev, double scale, bool threaded) {
+void vcycle(std::vector<Level>& levels, std::size_t l, std::size_t nlev, double scale, bool threaded_in) {
   Level& L = levels[l];
+  // Coarse levels are small: task overhead exceeds their work, so they run serially (the
+  // result is the same either way: red-black sweeps and fixed-order sums).
+  const bool threaded = threaded_in && L.n >= 16384;
   std::fill(L.x.begin(), L.x.end(), 0.0);
   if (l + 1 == nlev) {
     for (int k = 0; k < 8; ++k) {
@@ -210,7 +213,7 @@ void vcycle(std::vector<Level>& levels, std::size_t l, std::size_t nlev, double 
       C.b[I] = s;
     }
   });
-  vcycle(levels, l + 1, nlev, scale, threaded);
+  vcycle(levels, l + 1, nlev, scale, threaded_in);
   Level& L2 = levels[l];
   const Level& C2 = levels[l + 1];
   for_range(L2.n, 4096, threaded, [&](std::size_t a, std::size_t b) {
