@@ -8,6 +8,7 @@ add_library(decant_io
   render.cpp
   vdb_frames.cpp
   urdf_loader.cpp
+  scene.cpp
   mesh_loader.cpp
 )
 target_include_directories(decant_io PUBLIC ${PROJECT_SOURCE_DIR})

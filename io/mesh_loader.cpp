@@ -137,6 +137,10 @@ LoadedMesh load_mesh(const fs::path& file, const Eigen::Vector3d& scale) {
   return out;
 }
 
+kernels::TriangleMesh load_mesh_surface(const std::string& path, const Eigen::Vector3d& scale) {
+  return load_mesh(path, scale).mesh;
+}
+
 void write_obj(const fs::path& file, const kernels::TriangleMesh& mesh, const std::string& comment) {
   write_file_atomically(file, [&](std::ostream& os) {
     if (!comment.empty()) {

@@ -27,6 +27,9 @@ struct LoadedMesh {
 LoadedMesh load_mesh(const std::filesystem::path& file,
                      const Eigen::Vector3d& scale = Eigen::Vector3d::Ones());
 
+// A planner::MeshProvider-compatible loader: the mesh at `path` scaled by `scale`.
+kernels::TriangleMesh load_mesh_surface(const std::string& path, const Eigen::Vector3d& scale);
+
 // Writes `mesh` as a Wavefront OBJ (v / f lines, 1-based), atomically.
 void write_obj(const std::filesystem::path& file, const kernels::TriangleMesh& mesh,
                const std::string& comment = {});

@@ -4,6 +4,8 @@ add_library(decant_planner
   trajectory.cpp
   streamline_analysis.cpp
   robot_model.cpp
+  collision_spheres.cpp
+  vdb_distance_field.cpp
   container_shapes.cpp
   container_analysis.cpp
 )

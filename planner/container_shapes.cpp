@@ -158,7 +158,7 @@ kernels::TriangleMesh handle_tube(double xc, double zc, double a, double rho, in
 }  // namespace
 
 const std::vector<std::string>& shape_names() {
-  static const std::vector<std::string> names{"bottle", "cup", "glass", "bowl"};
+  static const std::vector<std::string> names{"bottle", "cup", "glass", "bowl", "tank"};
   return names;
 }
 
@@ -191,8 +191,13 @@ ContainerShapeParams default_shape(std::string_view shape) {
     p.bottom_radius = 0.045;
     p.wall = 0.003;
     p.bottom = 0.004;
+  } else if (shape == "tank") {
+    p.height = 0.20;
+    p.radius = 0.15;  // half the outer width of the square tank
+    p.wall = 0.01;
+    p.bottom = 0.01;
   } else {
-    fail("unknown container shape '", shape, "'; expected one of: bottle, cup, glass, bowl");
+    fail("unknown container shape '", shape, "'; expected one of: bottle, cup, glass, bowl, tank");
   }
   return p;
 }
@@ -200,6 +205,22 @@ ContainerShapeParams default_shape(std::string_view shape) {
 kernels::TriangleMesh make_container(const ContainerShapeParams& p) {
   default_shape(p.shape);  // validates the name
   check(p);
+  if (p.shape == "tank") {
+    // Five overlapping closed boxes: the base and four walls (their union is the tank).
+    const double R = p.radius, H = p.height, w = p.wall, b = p.bottom;
+    kernels::TriangleMesh m;
+    auto add = [&](Eigen::Vector3d size, Eigen::Vector3d centre) {
+      auto box = kernels::box_mesh(size);
+      box.transform(Eigen::Isometry3d(Eigen::Translation3d(centre)));
+      m.append(box);
+    };
+    add({2 * R - 2e-4, 2 * R - 2e-4, b}, {0, 0, 0.5 * b});  // no vertex shared with a wall
+    add({w, 2 * R, H}, {R - 0.5 * w, 0, 0.5 * H});
+    add({w, 2 * R, H}, {-R + 0.5 * w, 0, 0.5 * H});
+    add({2 * R - 2 * w + 2e-4, w, H}, {0, R - 0.5 * w, 0.5 * H});
+    add({2 * R - 2 * w + 2e-4, w, H}, {0, -R + 0.5 * w, 0.5 * H});
+    return m;
+  }
   const Profile o = outer_profile(p);
   const Profile in = inner_profile(p, o);
   for (const auto& q : in)
@@ -221,6 +242,10 @@ kernels::TriangleMesh make_container(const ContainerShapeParams& p) {
 
 double container_cavity_volume(const ContainerShapeParams& p) {
   check(p);
+  if (p.shape == "tank") {
+    const double a = 2 * (p.radius - p.wall);
+    return a * a * (p.height - p.bottom);
+  }
   const Profile o = outer_profile(p);
   const Profile in = inner_profile(p, o);
   // The mesh's cross-section is a regular n-gon through the ring vertices.

@@ -19,7 +19,7 @@
 namespace decant::planner {
 
 struct ContainerShapeParams {
-  std::string shape = "glass";  // "bottle", "cup", "glass", "bowl"
+  std::string shape = "glass";  // "bottle", "cup", "glass", "bowl", "tank"
   double height = 0.10;         // m, base to rim
   double radius = 0.035;        // m, outer radius: bottle body, cup, glass/bowl at the rim
   double bottom_radius = 0.0;   // m, outer radius at the base; 0: shape default
@@ -35,7 +35,9 @@ struct ContainerShapeParams {
 // Defaults of a named shape (the paper's sizes): bottle 0.28 m tall, body radius 0.04,
 // neck inner radius 0.01; cup 0.10 m, radius 0.04, with handle; glass 0.10 m, radius
 // 0.035 at the rim, 0.03 at the base; bowl 0.06 m, radius 0.08 at the rim, 0.045 at the
-// base. Throws decant::Error for an unknown name (listing the known ones).
+// base; tank (for simulation-only scenes): a square open box 0.30 × 0.30 × 0.20 m with
+// 1 cm walls, built from five overlapping boxes (radius = half the outer width).
+// Throws decant::Error for an unknown name (listing the known ones).
 ContainerShapeParams default_shape(std::string_view shape);
 
 // The list of known shape names.

@@ -2,6 +2,9 @@
 add_library(decant_cli_commands OBJECT
   commands.cpp
   cmd_info.cpp
+  cmd_robot.cpp
+  cmd_container.cpp
+  cmd_scene.cpp
   cmd_render.cpp
   cmd_bench.cpp
   progress.cpp

@@ -7,6 +7,7 @@ decant_add_test_executable(decant_io_tests
     render_test.cpp
     vdb_frames_test.cpp
     urdf_loader_test.cpp
+    scene_test.cpp
     mesh_loader_test.cpp
   LIBS decant_io)
 target_link_libraries(decant_io_tests PRIVATE urdfdom::urdfdom_model)

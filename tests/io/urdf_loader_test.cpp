@@ -10,7 +10,11 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <random>
+
+#include "io/mesh_loader.h"
+#include "planner/collision_spheres.h"
 
 #include "kernels/error.h"
 
@@ -217,6 +221,46 @@ TEST(UrdfLoader, JacobiansMatchCentralDifferencesOnAllRobots) {
             EXPECT_LT((dR.col(col) - W.col(k).cross(d.link_pose[l].linear().col(col))).norm(), 1e-6)
                 << c.urdf << " " << m.links[l].name << " dof " << k;
         }
+      }
+    }
+  }
+}
+
+// Fitted spheres cover every sampled surface point of each link's collision geometry
+// (tolerance 0: the fitter adds its sampling spacing to each radius); URDF spheres are
+// kept as they are; at most max_per_link spheres per link.
+TEST(UrdfLoader, FittedSpheresCoverEveryLinkOfTheRealRobots) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> U(0, 1);
+  for (const RobotCase& c : kCases) {
+    auto m = io::load_urdf(kRobots / c.urdf, tip(c.tip));
+    std::vector<std::string> report;
+    const auto set = planner::robot_spheres(m, 12, io::load_mesh_surface, &report);
+    for (const auto& line : report) std::cout << c.urdf << ": " << line << "\n";
+    for (int l = 0; l < static_cast<int>(m.links.size()); ++l) {
+      std::vector<const planner::CollisionSphere*> mine;
+      for (const auto& s : set.spheres)
+        if (s.link == l) mine.push_back(&s);
+      if (!m.links[l].collision.empty()) {
+        EXPECT_FALSE(mine.empty()) << m.links[l].name;
+      }
+      EXPECT_LE(mine.size(), 12u) << m.links[l].name;
+      for (const auto& shape : m.links[l].collision) {
+        if (shape.kind == planner::CollisionShape::Kind::Sphere) continue;
+        const auto mesh = planner::shape_mesh(shape, io::load_mesh_surface);
+        double worst = -1;
+        for (int i = 0; i < 3000; ++i) {
+          const auto& t = mesh.triangles[std::min<std::size_t>(mesh.triangles.size() - 1,
+                                                               static_cast<std::size_t>(U(rng) * mesh.triangles.size()))];
+          double u = U(rng), v = U(rng);
+          if (u + v > 1) u = 1 - u, v = 1 - v;
+          const Eigen::Vector3d p = mesh.vertices[t[0]] + u * (mesh.vertices[t[1]] - mesh.vertices[t[0]]) +
+                                    v * (mesh.vertices[t[2]] - mesh.vertices[t[0]]);
+          double best = 1e9;
+          for (const auto* s : mine) best = std::min(best, (p - s->centre).norm() - s->radius);
+          worst = std::max(worst, best);
+        }
+        EXPECT_LE(worst, 0.0) << c.urdf << " " << m.links[l].name;
       }
     }
   }

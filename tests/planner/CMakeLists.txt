@@ -5,6 +5,8 @@ decant_add_test_executable(decant_planner_tests
     guidance_test.cpp
     planning_loop_test.cpp
     robot_model_test.cpp
+    collision_spheres_test.cpp
+    vdb_distance_field_test.cpp
     container_analysis_test.cpp
   LIBS decant_planner)
 # Trajectory optimization (issue 6).

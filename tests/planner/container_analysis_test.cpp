@@ -30,7 +30,7 @@ TEST(ContainerShapes, AreWatertightWithConsistentOrientation) {
     EXPECT_TRUE(d.watertight()) << name << ": " << d.describe();
     EXPECT_EQ(d.inconsistent_edges, 0u) << name;
     EXPECT_EQ(d.degenerate_triangles, 0u) << name;
-    EXPECT_EQ(d.components, name == "cup" ? 2u : 1u) << name;  // the handle is its own shell
+    EXPECT_EQ(d.components, name == "cup" ? 2u : (name == "tank" ? 5u : 1u)) << name;  // handle / boxes
     EXPECT_GT(mesh.signed_volume(), 0.0) << name;
     EXPECT_NEAR(mesh.bounds().max().z(), default_shape(name).height, 1e-12) << name;
   }
