@@ -18,3 +18,5 @@ target_link_libraries(decant_io
           tinyobjloader::tinyobjloader_double)
 # Trajectory optimization records as JSON (issue 6).
 target_sources(decant_io PRIVATE solve_record_io.cpp plan_record_io.cpp)
+# The planning problem of a scene (issue 6).
+target_sources(decant_io PRIVATE scene_to_problem.cpp)

@@ -9,6 +9,7 @@ void add_container_command(Cli& cli);
 void add_robot_command(Cli& cli);
 void add_render_command(Cli& cli);  // tools/cmd_render.cpp
 void add_bench_command(Cli& cli);
+void add_plan_command(Cli& cli);   // tools/cmd_plan.cpp
 
 void add_all_commands(Cli& cli) {
   add_info_command(cli);
@@ -17,6 +18,7 @@ void add_all_commands(Cli& cli) {
   add_robot_command(cli);
   add_render_command(cli);
   add_bench_command(cli);
+  add_plan_command(cli);
 }
 
 }  // namespace decant::cli
