@@ -19,4 +19,4 @@ target_link_libraries(decant_io
 # Trajectory optimization records as JSON (issue 6).
 target_sources(decant_io PRIVATE solve_record_io.cpp plan_record_io.cpp)
 # The planning problem of a scene (issue 6).
-target_sources(decant_io PRIVATE scene_to_problem.cpp)
+target_sources(decant_io PRIVATE scene_to_problem.cpp scene_to_liquid.cpp)

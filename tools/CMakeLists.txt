@@ -58,4 +58,4 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/decantConfig.cmake ${CMAKE_CURRENT_BIN
 configure_file(${CMAKE_CURRENT_SOURCE_DIR}/decant.pc.in ${CMAKE_CURRENT_BINARY_DIR}/decant.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/decant.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 # decant plan --init-only (issue 6).
-target_sources(decant_cli_commands PRIVATE cmd_plan.cpp)
+target_sources(decant_cli_commands PRIVATE cmd_plan.cpp plan_run.cpp)
