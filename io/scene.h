@@ -120,7 +120,7 @@ struct TimeSpec {
 struct PlannerSpec {
   double hint_weight_pass1 = 1e3;  // w, pass 1 (§4.1)
   double hint_weight_pass2 = 0.1;  // w, pass 2
-  int window = 10;                 // K: steps of the streamline window (§4.2)
+  int window = 21;                 // K: steps of the streamline window (§4.2); resting liquid must not fit (planner/streamline_analysis.h)
   double fit_epsilon = 0.0075;     // ε of the S2 window growth (m; paper: the particle radius)
   int max_iterations = 10;         // refinement iterations of Algorithm 1
   double stop_epsilon = 1e-3;      // stop when ‖Q_C(k-1) − Q_C(k)‖ < this (rad)

@@ -59,15 +59,23 @@ InitializationResult initialize(const PouringProblem& problem) {
   if (res.pass1_end.opening_distance > problem.reach_tolerance) {
     std::ostringstream os;
     os.precision(4);
-    os << "infeasible: target out of reach: after pass 1 (w = " << problem.hint_weight_pass1
+    os << "after pass 1 (w = " << problem.hint_weight_pass1
        << ") the source opening centre is " << res.pass1_end.opening_distance
        << " m from the target opening centre at step P = " << p << " (t = " << p * problem.dt
-       << " s); required <= " << problem.reach_tolerance
+       << " s); wanted <= " << problem.reach_tolerance
        << " m while the limits and clearances hold (NLopt ended with '" << res.pass1.status
-       << "' after " << res.pass1.evaluations
-       << " evaluations; after an evaluation or time limit a larger budget may still reach it)";
-    res.infeasible = os.str();
-    return done();
+       << "' after " << res.pass1.evaluations << " evaluations)";
+    if (res.pass1_end.opening_distance > problem.reach_limit) {
+      // Farther than the reach limit: the target is out of reach; no pass 2.
+      res.infeasible = "infeasible: target out of reach: " + os.str() + "; the limit is " +
+                       std::to_string(problem.reach_limit) + " m";
+      return done();
+    }
+    // Within the limit but not the tolerance: the clearances keep the opening off the
+    // target's rim-plane centre (a horizontal container cannot sink its mouth into the
+    // opening while its body stays clear of the rim). Recorded; pass 2 and the
+    // simulation-guided refinement go on from here.
+    res.reach_warning = os.str();
   }
 
   if (hint) hint->set_weight(problem.hint_weight_pass2);

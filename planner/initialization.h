@@ -6,10 +6,12 @@
 //   pass 2: Q_C2 = the same with w = problem.hint_weight_pass2 (0.1), from Q_C1.
 // Both subject to the hard limits and clearances of optimizer.h.
 //
-// Pass 1 must bring the source opening centre within problem.reach_tolerance of the
-// target's at row P; if it does not (the target is out of reach, or the constraints
-// forbid it) or pass 1 ends infeasible, the result is infeasible with a sentence saying
-// why, and pass 2 is not run.
+// Pass 1 should bring the source opening centre within problem.reach_tolerance of the
+// target's at row P. If it ends farther than problem.reach_limit (the target is out of
+// reach) or pass 1 ends infeasible, the result is infeasible with a sentence saying why,
+// and pass 2 is not run. Between the two, the miss is recorded in reach_warning and pass 2
+// runs: hard clearances can keep a container's mouth centimetres above the target's
+// rim-plane centre, where the simulation-guided refinement takes over.
 //
 // The planning loop (issue 7) builds its optimizer the same way, with
 // add_initialization_energies(..., include_hint = false) plus its c_guide*.
@@ -42,6 +44,7 @@ struct InitializationResult {
   bool pass2_run = false;
   bool feasible = false;       // both passes feasible and pass 1 reached the target
   std::string infeasible;      // why not
+  std::string reach_warning;   // pass 1 ended between reach_tolerance and reach_limit
   double seconds = 0.0;        // both passes
 };
 

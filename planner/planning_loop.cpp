@@ -9,6 +9,8 @@
 #include <mutex>
 
 #include "engine/simulator.h"
+#include <spdlog/spdlog.h>
+
 #include "kernels/error.h"
 #include "planner/energies/guidance.h"
 
@@ -209,6 +211,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     const double cpu1 = process_cpu_seconds();
     if (options.progress) options.progress({"initialization (passes 1 and 2)", 0, 2});
     InitializationResult init = initialize(problem);
+    if (!init.reach_warning.empty()) spdlog::warn("plan: {}", init.reach_warning);
     const double init_seconds = seconds_since(t1);
     const Trajectory q0 = Trajectory::constant(problem.q1, problem.duration, problem.dt, problem.robot.dof_names());
     {

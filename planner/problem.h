@@ -82,7 +82,8 @@ struct PouringProblem {
   double hint_weight_pass2 = 0.1;  // w of c_hint in pass 2
   double safety_margin = 0.01;     // ε (m): spheres keep this clearance
   double speed_floor = 1e-3;       // δ (m/s) in ‖ẋ‖_δ = sqrt(‖ẋ‖² + δ²) (c_obs weighting)
-  double reach_tolerance = 0.01;   // pass 1 must bring c_Od within this of c_Os0 (m)
+  double reach_tolerance = 0.01;   // pass 1 should bring c_Od within this of c_Os0 (m)
+  double reach_limit = 0.10;       // farther than this after pass 1: out of reach (m)
 
   Eigen::VectorXd q1;        // the first configuration (D)
   Eigen::VectorXd lower;     // position limits (D), default: the URDF's

@@ -4,7 +4,8 @@
 // atomically, and a JSON summary on stdout. Exit 0 only if Q_C2 is feasible; an infeasible
 // result still writes solve.json (saying which constraint at which step) but no trajectory.
 //
-// Extending (issue 7): the full loop replaces run_initialization() by the planning loop
+// Without --init-only the full loop runs (tools/plan_run.h); --resume DIR continues one.
+// (Originally: the full loop replaces run_initialization() by the planning loop
 // behind the same options; PlanOptions gathers what the command line sets.
 #include <spdlog/spdlog.h>
 
@@ -20,6 +21,7 @@
 #include "kernels/error.h"
 #include "planner/initialization.h"
 #include "tools/cli.h"
+#include "tools/plan_run.h"
 
 namespace decant::cli {
 
@@ -91,16 +93,43 @@ int run_initialization(const PlanOptions& o) {
 
 void add_plan_command(Cli& cli) {
   auto o = std::make_shared<PlanOptions>();
-  CLI::App* sub = cli.add("plan", "Plan a pour for a scene (--init-only: the two-pass initialization)",
-                          [o] {
-                            if (!o->init_only)
-                              fail("plan: only --init-only is implemented so far (the "
-                                   "simulation-guided loop is issue 7)");
-                            return run_initialization(*o);
-                          });
-  sub->add_option("scene", o->scene, "Scene JSON file")->required()->check(CLI::ExistingFile);
-  sub->add_option("--out", o->out, "Output directory")->required();
+  auto full = std::make_shared<FullPlanOptions>();
+  auto resume = std::make_shared<std::string>();
+  CLI::App* sub = cli.add(
+      "plan",
+      "Plan a pour for a scene: Algorithm 1 (initialization, then simulate -> analyse -> "
+      "re-optimize); --init-only: the two-pass initialization; --resume DIR: continue a run",
+      [o, full, resume, &cli] {
+        if (!resume->empty()) {
+          if (o->init_only) {
+            std::cerr << "decant plan: --resume and --init-only exclude each other\n";
+            return kExitUsage;
+          }
+          full->scene = o->scene;
+          full->out = *resume;
+          full->resume = true;
+          full->quiet = cli.globals().quiet;
+          return run_full_plan(*full);
+        }
+        if (o->scene.empty() || o->out.empty()) {
+          std::cerr << "decant plan: SCENE and --out DIR are required (or --resume DIR)\n";
+          return kExitUsage;
+        }
+        if (o->init_only) return run_initialization(*o);
+        full->scene = o->scene;
+        full->out = o->out;
+        full->quiet = cli.globals().quiet;
+        return run_full_plan(*full);
+      });
+  sub->add_option("scene", o->scene, "Scene JSON file")->check(CLI::ExistingFile);
+  sub->add_option("--out", o->out, "Output directory");
   sub->add_flag("--init-only", o->init_only, "Only Q_C1 and Q_C2 (Algorithm 1, lines 1-2)");
+  sub->add_option("--resume", *resume, "Continue the interrupted run in DIR after its last completed iteration")
+      ->check(CLI::ExistingDirectory);
+  sub->add_option("--max-iterations", full->max_iterations,
+                  "Refinement iterations at most (default: the scene's /planner/max_iterations)")
+      ->check(CLI::Range(0, 1000));
+  sub->add_flag("!--no-frames", full->frames, "Do not write the VDB frames of each pass");
   sub->add_option("--parameterization", o->parameterization,
                   "Optimizer variables: increments (default) or positions")
       ->check(CLI::IsMember({"increments", "positions"}));

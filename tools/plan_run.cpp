@@ -41,12 +41,6 @@ io::Mat4 to_mat4(const kernels::Pose& p) {
   return {R(0, 0), R(0, 1), R(0, 2), p.translation.x(), R(1, 0), R(1, 1), R(1, 2), p.translation.y(),
           R(2, 0), R(2, 1), R(2, 2), p.translation.z(), 0, 0, 0, 1};
 }
-io::Mat4 to_mat4(const Eigen::Isometry3d& T) {
-  kernels::Pose p;
-  p.rotation = Eigen::Quaterniond(T.rotation());
-  p.translation = T.translation();
-  return to_mat4(p);
-}
 
 struct MeshArrays {  // a triangle mesh as the renderer's plain arrays
   std::vector<io::Vec3f> vertices;
