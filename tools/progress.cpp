@@ -42,8 +42,7 @@ void Progress::update(long done) {
 
 void Progress::end() {
   if (!enabled_ || total_ <= 0) return;
-  done_ = total_;
-  draw(true);
+  draw(true);  // as far as it got (an interrupted phase does not claim 100%)
   if (tty_) std::fputc('\n', stderr);
   total_ = 0;
 }
