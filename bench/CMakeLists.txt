@@ -12,3 +12,6 @@ target_compile_definitions(decant_planner_bench PRIVATE DECANT_TEST_DATA_DIR="${
 # The implicit viscosity solve: PCG iterations and time against mu and voxel size (issue 4).
 add_executable(decant_viscosity_bench viscosity_bench.cpp)
 target_link_libraries(decant_viscosity_bench PRIVATE decant_engine benchmark::benchmark decant_warnings)
+# The streamline analysis of a pass: time per frame and bytes held per particle (issue 7).
+add_executable(decant_streamline_bench streamline_bench.cpp)
+target_link_libraries(decant_streamline_bench PRIVATE decant_planner benchmark::benchmark decant_warnings)
