@@ -59,3 +59,5 @@ configure_file(${CMAKE_CURRENT_SOURCE_DIR}/decant.pc.in ${CMAKE_CURRENT_BINARY_D
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/decant.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 # decant plan --init-only (issue 6).
 target_sources(decant_cli_commands PRIVATE cmd_plan.cpp plan_run.cpp)
+# decant simulate (issue 9).
+target_sources(decant_cli_commands PRIVATE cmd_simulate.cpp)
