@@ -1,9 +1,11 @@
 // The implicit viscosity solve (kernels/viscosity_solve.h) on the reference dam break
 // after 10 inviscid steps of 1/60 s (the liquid splashing against the walls), one
-// substep of dt = 1/60 s. Args: dynamic viscosity in mPa s (1, 10, 500, 5000) and voxel
-// size in mm (40: ~105k particles, 20: ~840k). Counters: PCG iterations at the solver's
-// default tolerance (relative residual 1e-6), unknowns, final residual. The workspace is
-// kept between iterations, as a step would keep it. Run from a Release build:
+// substep of dt = 1/60 s. Args: dynamic viscosity in mPa s (1, 10, 500, 5000), voxel size
+// in mm (80: ~13k particles, 40: ~105k, 20: ~840k) and the preconditioner (0 Jacobi,
+// 1 multigrid, 2 auto: the solver's default, kernels/viscosity_solve.h). Counters: PCG
+// iterations at the solver's default tolerance (relative residual 1e-6), unknowns, final
+// residual, multigrid levels. The workspace is kept between iterations, as a step would
+// keep it. Run from a Release build:
 //   build/bench/decant_viscosity_bench --benchmark_repetitions=3 --benchmark_report_aggregates_only
 #include <benchmark/benchmark.h>
 
@@ -51,6 +53,11 @@ void BM_ViscositySolve(benchmark::State& bs) {
   p.density = 1000.0;
   p.viscosity = mu;
   p.weight = &s.weight;
+  kernels::ViscosityOptions opt;
+  constexpr kernels::ViscosityPreconditioner kPre[3] = {kernels::ViscosityPreconditioner::kJacobi,
+                                                      kernels::ViscosityPreconditioner::kMultigrid,
+                                                      kernels::ViscosityPreconditioner::kAuto};
+  opt.preconditioner = kPre[bs.range(2)];
   kernels::ViscositySystem ws;
   kernels::ViscosityResult r;
   kernels::FaceArrays u;
@@ -58,17 +65,18 @@ void BM_ViscositySolve(benchmark::State& bs) {
     bs.PauseTiming();
     u = f.u_star;
     bs.ResumeTiming();
-    r = kernels::solve_viscosity(s.topology, p, s.phi, s.fraction, s.u_solid, u, {}, ws);
+    r = kernels::solve_viscosity(s.topology, p, s.phi, s.fraction, s.u_solid, u, opt, ws);
     benchmark::DoNotOptimize(u[0].data());
   }
   bs.counters["iterations"] = r.iterations;
   bs.counters["unknowns"] = static_cast<double>(r.unknowns);
   bs.counters["residual"] = r.residual;
   bs.counters["particles"] = static_cast<double>(s.num_particles());
+  bs.counters["levels"] = r.levels;
 }
 BENCHMARK(BM_ViscositySolve)
-    ->ArgsProduct({{1, 10, 500, 5000}, {40, 20}})
-    ->ArgNames({"mu_mPas", "voxel_mm"})
+    ->ArgsProduct({{1, 10, 500, 5000}, {80, 40, 20}, {0, 1, 2}})
+    ->ArgNames({"mu_mPas", "voxel_mm", "precond"})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -8,6 +8,7 @@ add_library(decant_kernels
   pressure.cpp
   seed.cpp
   solids.cpp
+  stencil_multigrid.cpp
   sparse_grid.cpp
   transfer.cpp
   viscosity_solve.cpp

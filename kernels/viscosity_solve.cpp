@@ -95,7 +95,8 @@ std::size_t ViscositySystem::memory_bytes() const {
   s += row_axis_.capacity() + (row_cell_.capacity() + row_loc_.capacity() + row_nbr_.capacity()) * 4 +
        (mass_.capacity() + diag_.capacity() + x_.capacity() + r_.capacity() + z_.capacity() + p_.capacity() +
         q_.capacity() + b_.capacity()) * 8;
-  return s;
+  for (std::size_t a = 0; a < 3; ++a) s += row_of_[a].capacity() * 4;
+  return s + mg_.memory_bytes();
 }
 
 void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& prm, std::span<const float> phi,
@@ -117,6 +118,12 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
   auto mu = [&](long g) {
     return prm.viscosity_cell.empty() ? prm.viscosity : static_cast<double>(prm.viscosity_cell[static_cast<std::size_t>(g)]);
   };
+  {
+    double mu_max = prm.viscosity;
+    if (!prm.viscosity_cell.empty())
+      mu_max = *std::max_element(prm.viscosity_cell.begin(), prm.viscosity_cell.end());
+    stiffness_ = 2.0 * kappa * std::max(mu_max, 0.0);
+  }
 
   // 0. Relevant blocks: within one block of a cell with phi < h/2 (stress weights vanish
   // elsewhere; the solid extension of phi reaches one cell).
@@ -158,6 +165,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
     ca_[a].resize(ncr);
     cb_[a].resize(ncr);
     X_[a].assign(ncr, 0.0);
+    row_of_[a].assign(ncr, -1);
     Tc_[a].resize(ncr);
     Te_[a].resize(ncr);
   }
@@ -344,6 +352,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           row_axis_[r] = static_cast<uint8_t>(a);
           row_cell_[r] = static_cast<uint32_t>(c);
           row_loc_[r] = static_cast<uint32_t>(i);
+          row_of_[ax][i] = static_cast<int32_t>(r);
           const long lo = step_slot(slot_nbr_, k, lc, a, -1);
           row_nbr_[3 * r] = static_cast<int32_t>(lo);
           const double vf = liquid_fraction(0.5 * (pe(lo) + pe(static_cast<long>(i))), h);
@@ -370,6 +379,54 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       }
     }
   });
+}
+
+// A's block diagonal as 7-point stencils: row (a, i) couples to the a-faces at i -+ e_a
+// through the normal-stress weights of the cells below and at i (-wc), and to the a-faces
+// at i -+ e_b through the shear weights of the edges at i and i + e_b (-coef^2 we): the
+// a-a part of K (the a-b part, the cross shear, is what the preconditioner leaves out).
+// Its diagonal is A's (diag_).
+void ViscositySystem::build_multigrid(bool threaded) {
+  const std::size_t n = unknowns();
+  StencilMultigrid::Level& L = mg_.fine();
+  L.resize(n);
+  for_range(n, 2048, threaded, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) {
+      const int a = row_axis_[r];
+      const std::size_t ax = static_cast<std::size_t>(a);
+      const std::size_t i = row_loc_[r], k = i / kNc;
+      const Int3 lc = local_coord(static_cast<int>(i % kNc));
+      const Int3 o = topo_->origin(rel_blocks_[k]);
+      L.coord[r] = {o.x + lc.x, o.y + lc.y, o.z + lc.z};
+      L.group[r] = static_cast<uint8_t>(a);
+      L.diag[r] = diag_[r];
+      auto link = [&](int dir, long j, double w) {
+        if (j < 0 || w == 0) return;
+        const int32_t row = row_of_[ax][static_cast<std::size_t>(j)];
+        if (row < 0) return;  // Dirichlet or free face: held at 0
+        L.off[6 * r + static_cast<std::size_t>(dir)] = -w;
+        L.nbr[6 * r + static_cast<std::size_t>(dir)] = row;
+      };
+      const long lo = row_nbr_[3 * r];
+      const long up = step_slot(slot_nbr_, k, lc, a, 1);
+      link(2 * a, lo, lo >= 0 ? wc_[static_cast<std::size_t>(lo)] : 0.0);
+      link(2 * a + 1, up, wc_[i]);
+      int sl = 1;
+      for (int bb = 0; bb < 3; ++bb) {
+        if (bb == a) continue;
+        const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
+        const std::vector<float>& coef = a < bb ? ca_[p] : cb_[p];
+        const long dn = step_slot(slot_nbr_, k, lc, bb, -1);
+        const long un = row_nbr_[3 * r + static_cast<std::size_t>(sl++)];
+        link(2 * bb, dn, static_cast<double>(coef[i]) * coef[i] * we_[p][i]);
+        if (un >= 0) {
+          const std::size_t u = static_cast<std::size_t>(un);
+          link(2 * bb + 1, un, static_cast<double>(coef[u]) * coef[u] * we_[p][u]);
+        }
+      }
+    }
+  });
+  mg_.build(threaded);
 }
 
 void ViscositySystem::strains(bool threaded) {
@@ -487,17 +544,31 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
   S.r_.resize(n);
   S.z_.resize(n);
   S.p_.resize(n);
-  for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
-    for (std::size_t r = r0; r < r1; ++r) {
-      S.r_[r] = S.b_[r] - S.q_[r];
-      S.z_[r] = S.r_[r] / S.diag_[r];
-      S.p_[r] = S.z_[r];
+  res.stiffness = S.stiffness_;
+  const bool mg = opt.preconditioner == ViscosityPreconditioner::kMultigrid ||
+                  (opt.preconditioner == ViscosityPreconditioner::kAuto && S.stiffness_ >= opt.auto_stiffness);
+  auto precondition = [&] {
+    if (mg) {
+      S.mg_.vcycle(S.r_, S.z_, threaded);
+      return;
     }
+    for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+      for (std::size_t r = r0; r < r1; ++r) S.z_[r] = S.r_[r] / S.diag_[r];
+    });
+  };
+  for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) S.r_[r] = S.b_[r] - S.q_[r];
   });
   const double bnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return S.b_[i] * S.b_[i]; }));
   double rnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.r_[i]; }));
   int it = 0;
   if (bnorm > 0 && rnorm > opt.tolerance * bnorm) {
+    if (mg) {
+      S.build_multigrid(threaded);
+      res.levels = S.mg_.levels();
+    }
+    precondition();
+    std::copy(S.z_.begin(), S.z_.end(), S.p_.begin());
     double rz = det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.z_[i]; });
     while (it < opt.max_iterations) {
       S.apply(S.p_, S.q_, true, threaded);
@@ -508,12 +579,12 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
         for (std::size_t r = r0; r < r1; ++r) {
           S.x_[r] += alpha * S.p_[r];
           S.r_[r] -= alpha * S.q_[r];
-          S.z_[r] = S.r_[r] / S.diag_[r];
         }
       });
       ++it;
       rnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.r_[i]; }));
       if (rnorm <= opt.tolerance * bnorm) break;
+      precondition();
       const double rz_new = det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.z_[i]; });
       const double beta = rz_new / rz;
       rz = rz_new;

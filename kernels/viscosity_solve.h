@@ -23,7 +23,8 @@
 // the open fractions): the pair's difference is scaled by 1/theta and the edge's weight
 // by theta (the ghost-fluid treatment of a Dirichlet wall; exact position for walls on
 // grid planes, first order otherwise). The matrix A = M + K stays symmetric positive
-// definite; it is solved by conjugate gradients with a Jacobi preconditioner.
+// definite; it is solved by conjugate gradients, preconditioned by Jacobi or by a multigrid
+// V-cycle on A's block diagonal (ViscosityPreconditioner).
 //
 // mu may vary per cell (`viscosity_cell`, e.g. transferred from particles); edges take
 // the mean of their 4 cells. mu == 0 everywhere returns at once without touching u.
@@ -48,6 +49,7 @@
 #include <vector>
 
 #include "kernels/sparse_grid.h"
+#include "kernels/stencil_multigrid.h"
 #include "kernels/transfer.h"
 
 namespace decant::kernels {
@@ -68,9 +70,25 @@ struct ViscosityParams {
   double full_weight = 0.0;
 };
 
+// kJacobi: the diagonal of A; PCG iterations grow like sqrt(stiffness), stiffness =
+// 2 mu dt / (rho h^2) (a ball on a floor with a random field, tolerance 1e-6: 10 at 0.1,
+// 74 at 10). kMultigrid: one V-cycle (kernels/stencil_multigrid.h) on the block diagonal
+// of A (per velocity component, the normal- and shear-stress couplings of that component
+// with itself, plus its mass; the cross shear d u_a/d b d u_b/d a is left out). Inside the
+// liquid the two are spectrally equivalent (1/2 K_diag <= K <= 2 K_diag), so iterations
+// grow only through near-rigid free-surface modes: 10 at stiffness 0.1, 20 at 1, 30 at 10
+// (same test), ~100 at 1e5 (plates, where Jacobi needs thousands). A V-cycle and its set-up
+// cost ~3 Jacobi iterations, so kAuto takes multigrid from stiffness >= auto_stiffness
+// (where Jacobi needs ~2x its iterations) and Jacobi below, which is the cheaper solve over
+// the dam break's whole range (mu <= 5 Pa s, h >= 0.02 m: stiffness <= 0.42, <= 23
+// Jacobi iterations).
+enum class ViscosityPreconditioner { kAuto, kJacobi, kMultigrid };
+
 struct ViscosityOptions {
   double tolerance = 1e-6;     // relative residual |b - A x|_2 / |b|_2 (b = M u* + Dirichlet terms)
   int max_iterations = 500;
+  ViscosityPreconditioner preconditioner = ViscosityPreconditioner::kAuto;
+  double auto_stiffness = 1.0;   // kAuto's switch, on 2 mu dt / (rho h^2) (see above)
   double solid_threshold = 0.5;  // faces with open fraction below this are Dirichlet (solid)
   double theta_min = 0.1;      // floor of the wall distance fraction (bounds 1/theta)
   double min_mass = 1e-3;      // mass floor of unknown faces in air next to stressed liquid
@@ -81,6 +99,8 @@ struct ViscosityResult {
   double residual = 0;         // final relative residual
   std::size_t unknowns = 0;    // face velocities solved for
   bool skipped = false;        // mu == 0: nothing done
+  int levels = 0;              // multigrid levels (0: Jacobi)
+  double stiffness = 0;        // max 2 mu dt / (rho h^2) over the cells (kAuto decides on it)
 };
 
 // The discrete system of one solve (and the reusable buffers). build() sets it up from the
@@ -108,6 +128,11 @@ class ViscositySystem {
   // (K g) restricted to the unknowns, g = `values` on Dirichlet faces and 0 elsewhere.
   void apply_dirichlet(const FaceArrays& values, std::vector<double>& y, bool threaded = true);
 
+  // The block-diagonal preconditioner's multigrid, set up from the current build().
+  void build_multigrid(bool threaded = true);
+  StencilMultigrid& multigrid() { return mg_; }
+  double stiffness() const { return stiffness_; }
+
   std::size_t memory_bytes() const;
 
  private:
@@ -130,9 +155,12 @@ class ViscositySystem {
   std::vector<uint8_t> row_axis_;
   std::vector<uint32_t> row_cell_, row_loc_;  // global and compact cell of each unknown
   std::vector<int32_t> row_nbr_;            // 3 per row (compact): cell - e_a, cell + e_b1, cell + e_b2
+  std::array<std::vector<int32_t>, 3> row_of_;  // per face (compact): its row, -1 if not an unknown
   std::vector<double> mass_, diag_;
   std::vector<float> phi_eff_;
   std::vector<uint8_t> solid_cell_;
+  double stiffness_ = 0;                    // max over cells of 2 k mu_c (k = dt / (rho h^2))
+  StencilMultigrid mg_;
   // PCG vectors.
   std::vector<double> x_, r_, z_, p_, q_, b_;
   friend ViscosityResult solve_viscosity(const SparseTopology&, const ViscosityParams&, std::span<const float>,

@@ -283,12 +283,13 @@ TEST(ViscositySolve, CouetteBetweenPlatesMatchesTheAnalyticProfile) {
   std::printf("couette: %d iterations, relative L2 error %.4f\n", r.iterations, err);
 }
 
-// The same solve with one thread and with two gives bitwise the same velocities (gathers
-// and fixed-order chunked dot products), and stays within a bounded iteration count at
+// The same solve with one thread and with two gives bitwise the same velocities (gathers,
+// fixed-order chunked dot products, red-black multigrid smoothing, a hierarchy from sorted
+// keys), with either preconditioner, and stays within a bounded iteration count at
 // mu = 5 Pa s, dt = 0.01 s (tolerance 1e-6): Jacobi-PCG needs O(sqrt(1 + 24 dt mu/(rho h^2)))
-// iterations, here ~ 10; the bound 60 catches a broken preconditioner.
+// iterations, here ~ 12; the bound 60 catches a broken preconditioner.
 TEST(ViscositySolve, DeterministicAcrossThreadCounts) {
-  auto run = [](int threads) {
+  auto run = [](int threads, ViscosityPreconditioner pre) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
     SolidSet walls;
     walls.walls = {true, Eigen::Vector3d(-1, -1, -0.31), Eigen::Vector3d(1, 1, 1)};
@@ -299,16 +300,60 @@ TEST(ViscositySolve, DeterministicAcrossThreadCounts) {
     for (auto& a : g.u)
       for (float& x : a) x = d(rng);
     ViscositySystem s;
+    ViscosityOptions o;
+    o.preconditioner = pre;
     const ViscosityResult r =
-        solve_viscosity(g.topo, {g.h, 0.01, 1000.0, 5.0, {}}, g.phi, g.fraction, g.u_solid, g.u, {}, s, threads > 1);
+        solve_viscosity(g.topo, {g.h, 0.01, 1000.0, 5.0, {}}, g.phi, g.fraction, g.u_solid, g.u, o, s, threads > 1);
     return std::make_pair(r, g.u);
   };
-  const auto a = run(1), b = run(2);
-  std::printf("mu 5, h 0.025: %d iterations, %zu unknowns\n", a.first.iterations, a.first.unknowns);
-  EXPECT_EQ(a.first.iterations, b.first.iterations);
-  EXPECT_LE(a.first.iterations, 60);
-  EXPECT_LE(a.first.residual, 1e-6);
-  for (int k = 0; k < 3; ++k) EXPECT_EQ(a.second[static_cast<std::size_t>(k)], b.second[static_cast<std::size_t>(k)]);
+  for (ViscosityPreconditioner pre : {ViscosityPreconditioner::kJacobi, ViscosityPreconditioner::kMultigrid}) {
+    const auto a = run(1, pre), b = run(2, pre);
+    std::printf("mu 5, h 0.025: %d iterations (%d multigrid levels), %zu unknowns\n", a.first.iterations,
+                a.first.levels, a.first.unknowns);
+    EXPECT_EQ(a.first.iterations, b.first.iterations);
+    EXPECT_LE(a.first.iterations, 60);
+    EXPECT_LE(a.first.residual, 1e-6);
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(a.second[static_cast<std::size_t>(k)], b.second[static_cast<std::size_t>(k)]);
+  }
+}
+
+// Bounded iterations (the solver property): a ball of liquid resting on a floor
+// with a random velocity field (every frequency present: the hardest right-hand side),
+// dt = 1/60 s, tolerance 1e-6, at mu from water to 50 Pa s and voxel 0.05 / 0.025 /
+// 0.0125 m, i.e. stiffness 2 mu dt / (rho h^2) from 1e-5 to 10. With the default
+// preconditioner (Jacobi below stiffness 1, multigrid on A's block diagonal above) the
+// iteration count stays under a fixed bound: measured at most 30 (table printed; the
+// multigrid's count grows like stiffness^0.2 through near-rigid free-surface modes, the
+// cross shear it leaves out), bound 35. Control: Jacobi-PCG at the stiffest case needs
+// more than the bound (measured 74), so the test would notice a lost preconditioner.
+TEST(ViscositySolve, IterationsStayBoundedAcrossViscosityAndResolution) {
+  constexpr int kBound = 35;
+  auto solve = [](double h, double mu, ViscosityPreconditioner pre) {
+    SolidSet walls;
+    walls.walls = {true, Eigen::Vector3d(-1, -1, -0.2), Eigen::Vector3d(1, 1, 1)};
+    const int n = static_cast<int>(std::lround(0.25 / h));
+    Grid g({-n, -n, -n}, {n, n, n}, h, [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0, 0, -0.02), 0.18); },
+           &walls);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> d(-1, 1);
+    for (auto& a : g.u)
+      for (float& x : a) x = d(rng);
+    ViscosityOptions o;
+    o.preconditioner = pre;
+    ViscositySystem s;
+    return solve_viscosity(g.topo, {h, 1.0 / 60, 1000.0, mu, {}}, g.phi, g.fraction, g.u_solid, g.u, o, s);
+  };
+  for (double h : {0.05, 0.025, 0.0125})
+    for (double mu : {0.001, 0.01, 0.5, 5.0, 50.0}) {
+      const ViscosityResult r = solve(h, mu, ViscosityPreconditioner::kAuto);
+      std::printf("h %.4f mu %6.3f: stiffness %9.2e, %2d iterations (%d levels), residual %.1e, %zu unknowns\n", h,
+                  mu, r.stiffness, r.iterations, r.levels, r.residual, r.unknowns);
+      EXPECT_LE(r.iterations, kBound) << "h " << h << " mu " << mu;
+      EXPECT_LE(r.residual, 1e-6) << "h " << h << " mu " << mu;
+    }
+  const ViscosityResult jacobi = solve(0.0125, 50.0, ViscosityPreconditioner::kJacobi);
+  std::printf("control, Jacobi at h 0.0125 mu 50: %d iterations\n", jacobi.iterations);
+  EXPECT_GT(jacobi.iterations, kBound);
 }
 
 // Unconditional stability at the kernel level: mu = 50 Pa s, dt = 0.01 s, 20 repeated

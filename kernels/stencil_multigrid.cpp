@@ -1,0 +1,232 @@
+#include "kernels/stencil_multigrid.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+#include <algorithm>
+
+#include "kernels/error.h"
+
+namespace decant::kernels {
+namespace {
+
+using Level = StencilMultigrid::Level;
+
+template <class F>
+void for_range(std::size_t n, std::size_t grain, bool threaded, F&& f) {
+  if (threaded && n > grain)
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain),
+                      [&](const tbb::blocked_range<std::size_t>& r) { f(r.begin(), r.end()); });
+  else
+    f(std::size_t{0}, n);
+}
+
+// (group, x, y, z) in 64 bits: 4 bits of group, 20 bits per coordinate (±524k cells).
+uint64_t pack(uint8_t group, Int3 c) {
+  constexpr uint64_t m = (1u << 20) - 1, o = 1u << 19;
+  return (static_cast<uint64_t>(group & 15u) << 60) | ((static_cast<uint64_t>(c.x + static_cast<int>(o)) & m) << 40) |
+         ((static_cast<uint64_t>(c.y + static_cast<int>(o)) & m) << 20) |
+         (static_cast<uint64_t>(c.z + static_cast<int>(o)) & m);
+}
+
+void residual(Level& L, bool threaded) {
+  for_range(L.n, 2048, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t i = a; i < b; ++i) {
+      double s = L.b[i] - L.diag[i] * L.x[i];
+      for (std::size_t d = 0; d < 6; ++d) {
+        const int32_t j = L.nbr[6 * i + d];
+        if (j >= 0) s -= L.off[6 * i + d] * L.x[static_cast<std::size_t>(j)];
+      }
+      L.r[i] = s;
+    }
+  });
+}
+
+// One Gauss-Seidel sweep over the rows of one colour (they read only the other colour).
+void sweep(Level& L, const std::vector<int32_t>& rows, bool threaded) {
+  for_range(rows.size(), 2048, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t k = a; k < b; ++k) {
+      const std::size_t i = static_cast<std::size_t>(rows[k]);
+      double s = L.b[i];
+      for (std::size_t d = 0; d < 6; ++d) {
+        const int32_t j = L.nbr[6 * i + d];
+        if (j >= 0) s -= L.off[6 * i + d] * L.x[static_cast<std::size_t>(j)];
+      }
+      L.x[i] = s / L.diag[i];
+    }
+  });
+}
+
+void finish_level(Level& L) {
+  L.red.clear();
+  L.black.clear();
+  for (std::size_t i = 0; i < L.n; ++i) {
+    const Int3 c = L.coord[i];
+    ((c.x + c.y + c.z) & 1 ? L.black : L.red).push_back(static_cast<int32_t>(i));
+  }
+  L.x.assign(L.n, 0.0);
+  L.b.assign(L.n, 0.0);
+  L.r.assign(L.n, 0.0);
+}
+
+}  // namespace
+
+void StencilMultigrid::Level::resize(std::size_t rows) {
+  n = rows;
+  diag.assign(n, 0.0);
+  off.assign(6 * n, 0.0);
+  nbr.assign(6 * n, -1);
+  coord.resize(n);
+  group.assign(n, 0);
+}
+
+StencilMultigrid::Level& StencilMultigrid::fine() {
+  if (levels_.empty()) levels_.emplace_back();
+  return levels_[0];
+}
+
+std::size_t StencilMultigrid::memory_bytes() const {
+  std::size_t s = 0;
+  for (const Level& l : levels_)
+    s += (l.diag.capacity() + l.off.capacity() + l.x.capacity() + l.b.capacity() + l.r.capacity()) * 8 +
+         (l.nbr.capacity() + l.red.capacity() + l.black.capacity() + l.parent.capacity() + l.child_start.capacity() +
+          l.children.capacity()) * 4 +
+         l.coord.capacity() * sizeof(Int3) + l.group.capacity();
+  return s;
+}
+
+void StencilMultigrid::build(bool threaded) {
+  Level& F = fine();
+  DECANT_CHECK(F.diag.size() == F.n && F.off.size() == 6 * F.n && F.nbr.size() == 6 * F.n && F.coord.size() == F.n &&
+                   F.group.size() == F.n,
+               "StencilMultigrid::build: the fine level's arrays must hold n = ", F.n, " rows (6 per row for off/nbr)");
+  finish_level(F);
+  nlev_ = 1;
+  while (static_cast<int>(nlev_) < opt_.max_levels && coarsen(nlev_ - 1, threaded)) ++nlev_;
+}
+
+// Level fine + 1 from 2x2x2 aggregates of level `fine`. False if not worth it.
+bool StencilMultigrid::coarsen(std::size_t fine, bool threaded) {
+  std::vector<uint64_t> keys(levels_[fine].n);
+  {
+    const Level& F = levels_[fine];
+    for_range(F.n, 4096, threaded, [&](std::size_t a, std::size_t b) {
+      for (std::size_t i = a; i < b; ++i)
+        keys[i] = pack(F.group[i], {F.coord[i].x >> 1, F.coord[i].y >> 1, F.coord[i].z >> 1});
+    });
+  }
+  std::vector<uint64_t> uniq = keys;
+  tbb::parallel_sort(uniq.begin(), uniq.end());
+  uniq.erase(std::unique(uniq.begin(), uniq.end()), uniq.end());
+  const std::size_t nf = levels_[fine].n;
+  if (uniq.size() < opt_.min_coarse_rows ||
+      static_cast<double>(uniq.size()) > opt_.min_reduction * static_cast<double>(nf))
+    return false;
+  if (levels_.size() <= fine + 1) levels_.emplace_back();
+  Level& F = levels_[fine];  // emplace_back may have moved it
+  Level& C = levels_[fine + 1];
+  C.n = uniq.size();
+  F.parent.resize(nf);
+  for_range(nf, 4096, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t i = a; i < b; ++i)
+      F.parent[i] = static_cast<int32_t>(std::lower_bound(uniq.begin(), uniq.end(), keys[i]) - uniq.begin());
+  });
+  // Children lists (stable counting sort by parent).
+  C.child_start.assign(C.n + 1, 0);
+  for (std::size_t i = 0; i < nf; ++i) ++C.child_start[static_cast<std::size_t>(F.parent[i]) + 1];
+  for (std::size_t I = 0; I < C.n; ++I) C.child_start[I + 1] += C.child_start[I];
+  C.children.resize(nf);
+  {
+    std::vector<int32_t> cur(C.child_start.begin(), C.child_start.end() - 1);
+    for (std::size_t i = 0; i < nf; ++i)
+      C.children[static_cast<std::size_t>(cur[static_cast<std::size_t>(F.parent[i])]++)] = static_cast<int32_t>(i);
+  }
+  C.diag.assign(C.n, 0.0);
+  C.off.assign(6 * C.n, 0.0);
+  C.nbr.assign(6 * C.n, -1);
+  C.coord.resize(C.n);
+  C.group.resize(C.n);
+  for_range(C.n, 1024, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t I = a; I < b; ++I) {
+      const int32_t c0 = C.child_start[I];
+      const std::size_t first = static_cast<std::size_t>(C.children[static_cast<std::size_t>(c0)]);
+      const Int3 fc = F.coord[first];
+      C.coord[I] = {fc.x >> 1, fc.y >> 1, fc.z >> 1};
+      C.group[I] = F.group[first];
+      for (int32_t k = c0; k < C.child_start[I + 1]; ++k) {
+        const std::size_t i = static_cast<std::size_t>(C.children[static_cast<std::size_t>(k)]);
+        C.diag[I] += F.diag[i];
+        for (std::size_t d = 0; d < 6; ++d) {
+          const int32_t j = F.nbr[6 * i + d];
+          if (j < 0) continue;
+          const int32_t J = F.parent[static_cast<std::size_t>(j)];
+          const double v = F.off[6 * i + d];
+          if (static_cast<std::size_t>(J) == I) {
+            C.diag[I] += v;
+          } else {
+            C.off[6 * I + d] += v;
+            C.nbr[6 * I + d] = J;
+          }
+        }
+      }
+      if (!(C.diag[I] > 0)) C.diag[I] = 1.0;  // cannot happen for SPD A; keeps the smoother finite
+    }
+  });
+  finish_level(C);
+  return true;
+}
+
+void StencilMultigrid::cycle(std::size_t l, bool threaded_in) {
+  Level& L = levels_[l];
+  const bool threaded = threaded_in && L.n >= opt_.serial_below;
+  std::fill(L.x.begin(), L.x.end(), 0.0);
+  if (l + 1 == nlev_) {
+    for (int k = 0; k < opt_.coarsest_sweeps; ++k) {
+      sweep(L, L.red, threaded);
+      sweep(L, L.black, threaded);
+    }
+    for (int k = 0; k < opt_.coarsest_sweeps; ++k) {
+      sweep(L, L.black, threaded);
+      sweep(L, L.red, threaded);
+    }
+    return;
+  }
+  for (int k = 0; k < opt_.smooth; ++k) {
+    sweep(L, L.red, threaded);
+    sweep(L, L.black, threaded);
+  }
+  residual(L, threaded);
+  Level& C = levels_[l + 1];
+  for_range(C.n, 2048, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t I = a; I < b; ++I) {
+      double s = 0;
+      for (int32_t k = C.child_start[I]; k < C.child_start[I + 1]; ++k)
+        s += L.r[static_cast<std::size_t>(C.children[static_cast<std::size_t>(k)])];
+      C.b[I] = s;
+    }
+  });
+  cycle(l + 1, threaded_in);
+  Level& L2 = levels_[l];
+  const Level& C2 = levels_[l + 1];
+  const double scale = opt_.coarse_scale;
+  for_range(L2.n, 4096, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t i = a; i < b; ++i) L2.x[i] += scale * C2.x[static_cast<std::size_t>(L2.parent[i])];
+  });
+  for (int k = 0; k < opt_.smooth; ++k) {
+    sweep(L2, L2.black, threaded);
+    sweep(L2, L2.red, threaded);
+  }
+}
+
+void StencilMultigrid::vcycle(const std::vector<double>& in, std::vector<double>& out, bool threaded) {
+  Level& F = fine();
+  DECANT_CHECK(nlev_ > 0 && in.size() == F.n, "StencilMultigrid::vcycle: expected ", F.n,
+               " values after build(), got ", in.size());
+  std::copy(in.begin(), in.end(), F.b.begin());
+  cycle(0, threaded);
+  out.resize(F.n);
+  std::copy(F.x.begin(), F.x.end(), out.begin());
+}
+
+}  // namespace decant::kernels

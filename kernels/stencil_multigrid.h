@@ -1,0 +1,84 @@
+// @file stencil_multigrid.h
+// @brief An aggregation multigrid V-cycle for symmetric positive definite 7-point stencil
+// matrices on a sparse voxel set, as a preconditioner for conjugate gradients. The
+// viscosity solve (kernels/viscosity_solve.h) uses it on the block diagonal of the
+// Batty & Bridson 2008 stress operator: one variable-coefficient Laplacian (plus the mass
+// term) per velocity component, on that component's faces.
+//
+// Coarsening merges 2x2x2 rows of the same `group` (the velocity component) into one
+// (piecewise-constant prolongation P, Galerkin coarse matrix P^T A P, which keeps the
+// 7-point shape); the coarse correction is scaled by `coarse_scale` (< 2), the usual
+// remedy for the energy that piecewise-constant aggregation loses. Smoothing is red-black
+// Gauss-Seidel, forward before the coarse correction and backward after it, so the
+// V-cycle is a symmetric operator (required by CG). The same scheme as the pressure
+// multigrid (kernels/pressure.cpp), kept separate so that each solver can be tuned alone.
+//
+// Determinism: colours read only the other colour, sums run in a fixed order, the
+// hierarchy comes from sorted keys: the result does not depend on the thread count.
+//
+// @code
+//   kernels::StencilMultigrid mg;
+//   kernels::StencilMultigrid::Level& A = mg.fine();
+//   A.resize(n);  // then fill A.diag, A.off, A.nbr, A.coord, A.group
+//   mg.build(threaded);
+//   mg.vcycle(r, z, threaded);  // z ~ A^-1 r
+// @endcode
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "kernels/sparse_grid.h"
+
+namespace decant::kernels {
+
+class StencilMultigrid {
+ public:
+  struct Level {
+    std::size_t n = 0;
+    std::vector<double> diag, off;  // off: 6 per row, directions -x, +x, -y, +y, -z, +z
+    std::vector<int32_t> nbr;       // 6 per row: the row in that direction, -1 none
+    std::vector<Int3> coord;        // grid coordinates of each row (same-direction rows 1 apart)
+    std::vector<uint8_t> group;     // rows of different groups never share an aggregate
+    std::vector<int32_t> red, black;             // rows by colour (x + y + z) & 1
+    std::vector<int32_t> parent;                 // row of the next coarser level
+    std::vector<int32_t> child_start, children;  // rows of the next finer level
+    std::vector<double> x, b, r;
+    // Sizes the row arrays for n rows (off = 0, nbr = -1).
+    void resize(std::size_t rows);
+  };
+
+  struct Options {
+    int max_levels = 12;
+    std::size_t min_coarse_rows = 16;  // stop coarsening below this
+    double min_reduction = 0.9;        // stop when a level keeps more than this of its rows
+    double coarse_scale = 1.6;         // scaling of the coarse correction (< 2)
+    int smooth = 2;                    // red-black sweeps before and after the correction
+    int coarsest_sweeps = 8;           // on the coarsest level, forward then backward
+    std::size_t serial_below = 16384;  // levels with fewer rows run serially (task overhead)
+  };
+
+  StencilMultigrid() = default;
+  explicit StencilMultigrid(const Options& options) : opt_(options) {}
+
+  // The finest level (the matrix to precondition): fill it, then call build().
+  Level& fine();
+  // Builds the coarse levels from fine(). Diagonals must be > 0.
+  void build(bool threaded = true);
+  // out = one V-cycle applied to in (both fine().n long; out is resized).
+  void vcycle(const std::vector<double>& in, std::vector<double>& out, bool threaded = true);
+
+  int levels() const { return static_cast<int>(nlev_); }
+  std::size_t memory_bytes() const;
+
+ private:
+  bool coarsen(std::size_t fine, bool threaded);
+  void cycle(std::size_t l, bool threaded);
+
+  Options opt_;
+  std::vector<Level> levels_;
+  std::size_t nlev_ = 0;
+};
+
+}  // namespace decant::kernels
