@@ -5,6 +5,7 @@
 #include <tbb/task_arena.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <atomic>
 #include <exception>
@@ -39,6 +40,10 @@ namespace decant::capi {
 
 void log(decant_context* ctx, decant_log_level level, const std::string& msg) {
   if (ctx && ctx->log && level >= ctx->log_min) ctx->log(level, msg.c_str(), ctx->log_user);
+}
+
+bool wants(const decant_context* ctx, decant_log_level level) {
+  return ctx && ctx->log && level >= ctx->log_min;
 }
 
 decant_status fail(decant_context* ctx, decant_status s, const std::string& msg) {
@@ -246,8 +251,21 @@ extern "C" decant_status decant_simulator_step(decant_simulator* s, int steps) {
   if (auto st = check_sim(s); st != DECANT_OK) return st;
   return guarded(s->ctx, [&] {
     if (steps < 0) return capi::fail(s->ctx, DECANT_ERROR_INVALID_ARGUMENT, "decant_simulator_step: steps < 0");
+    const double tolerance = s->sim->model().pressure_tolerance;
     capi::in_arena(s->ctx, [&] {
-      for (int i = 0; i < steps; ++i) s->sim->step();
+      for (int i = 0; i < steps; ++i) {
+        const engine::StepStats& st = s->sim->step();
+        if (capi::wants(s->ctx, DECANT_LOG_DEBUG)) {
+          char line[320];
+          std::snprintf(line, sizeof line,
+                        "step %d: %d substeps, %d pressure iterations (residual %.3g%s), %zu active voxels, "
+                        "max speed %.3g m/s, %.3f s",
+                        s->sim->state().step, st.substeps, st.pressure_iterations, st.pressure_residual,
+                        st.pressure_residual > tolerance ? ", above the tolerance" : "", st.active_voxels,
+                        st.max_speed, st.seconds);
+          capi::log(s->ctx, DECANT_LOG_DEBUG, line);
+        }
+      }
     });
     s->stepped = s->stepped || steps > 0;
     return DECANT_OK;
@@ -331,6 +349,16 @@ decant_status make_scene(decant_context* ctx, decant_scene** out, const std::fun
     } catch (const io::SceneError& e) {
       return capi::fail(ctx, DECANT_ERROR_INPUT, e.what());
     }
+    if (capi::wants(ctx, DECANT_LOG_INFO)) {
+      const io::Scene& sc = *s->scene;
+      capi::log(ctx, DECANT_LOG_INFO,
+                "scene: " + sc.file.string() + " ('" + sc.name + "'): " +
+                    (sc.robot ? sc.robot->model.name + " with " + std::to_string(sc.robot->model.dof_names().size()) +
+                                    " joints"
+                              : std::string("no robot")) +
+                    (sc.source ? ", source '" + sc.source->name + "'" : std::string()) +
+                    (sc.target ? ", target '" + sc.target->name + "'" : std::string()));
+    }
     *out = s.release();
     return DECANT_OK;
   });
@@ -401,6 +429,12 @@ extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene
   auto plan = std::make_unique<decant_plan>();
   plan->ctx = ctx;
   const decant_status st = guarded(ctx, [&] {
+    // The initialization passes poll no flag (planner/initialization.h), so a flag set
+    // before the call is honoured here rather than after them.
+    if (o.cancel && *o.cancel) {
+      plan->cancelled = true;
+      return capi::fail(ctx, DECANT_ERROR_CANCELLED, "decant_plan_run: the cancel flag was set before the run began");
+    }
     const io::Scene& sc = *scene->scene;
     planner::PouringProblem problem = io::scene_to_problem(sc);
     planner::LoopOptions lo;
@@ -410,13 +444,37 @@ extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene
     lo.streamline.epsilon = sc.planner.fit_epsilon;
     std::atomic<bool> cancel{false};
     lo.cancel = &cancel;
+    std::string phase;
     lo.progress = [&](const planner::PassProgress& p) {
       if (o.cancel && *o.cancel) cancel.store(true);
+      if (p.label != phase) {
+        phase = p.label;
+        capi::log(ctx, DECANT_LOG_DEBUG, "plan: " + p.label);
+      }
       if (o.progress) o.progress(p.label.c_str(), p.done, p.total, o.user);
+    };
+    planner::PlanResult partial;  // what a cancelled run completed (planner::plan throws)
+    auto on_iteration = [&](const planner::LoopIteration& it) {
+      partial.iterations.push_back(it);
+      partial.final_trajectory = it.trajectory;
+      if (it.simulated) partial.final_outcome = it.pass.outcome;
+      if (!capi::wants(ctx, DECANT_LOG_INFO)) return;
+      char line[256];
+      if (it.simulated)
+        std::snprintf(line, sizeof line,
+                      "plan: iteration %d: dQ = %.4g rad, in target %.1f%%, in source %.1f%%, spilled %.1f%%, %.1f s",
+                      it.k, it.delta_q, 100 * it.pass.outcome.in_target, 100 * it.pass.outcome.in_source,
+                      100 * it.pass.outcome.spilled, it.wall_seconds);
+      else
+        std::snprintf(line, sizeof line, "plan: iteration %d: dQ = %.4g rad, %.1f s", it.k, it.delta_q, it.wall_seconds);
+      capi::log(ctx, DECANT_LOG_INFO, line);
     };
     capi::in_arena(ctx, [&] {
       if (o.init_only) {
+        lo.progress({"initialization (passes 1 and 2)", 0, 2});
         planner::InitializationResult init = planner::initialize(problem);
+        lo.progress({"initialization (passes 1 and 2)", 2, 2});
+        if (!init.reach_warning.empty()) capi::log(ctx, DECANT_LOG_WARN, "plan: " + init.reach_warning);
         planner::LoopIteration a, b;
         a.k = 1;
         a.trajectory = init.q_c1;
@@ -436,9 +494,15 @@ extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene
       } else {
         const planner::LiquidSetup liquid = io::scene_to_liquid(sc);
         try {
-          plan->result = planner::plan(problem, liquid, lo);
+          capi::log(ctx, DECANT_LOG_INFO,
+                    "plan: " + std::to_string(liquid.particles.size()) + " particles, voxel " +
+                        std::to_string(liquid.model->voxel_size) + " m, N = " + std::to_string(problem.steps()) +
+                        ", D = " + std::to_string(problem.dofs()));
+          plan->result = planner::plan(problem, liquid, lo, on_iteration);
         } catch (const Cancelled&) {
           plan->cancelled = true;
+          partial.feasible = !partial.iterations.empty() && partial.iterations.back().solve.feasible;
+          plan->result = std::move(partial);
           throw;
         }
       }

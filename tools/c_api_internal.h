@@ -23,6 +23,8 @@ struct decant_context {
 namespace decant::capi {
 
 void log(decant_context* ctx, decant_log_level level, const std::string& msg);
+// True if a message at `level` reaches the context's callback (format only then).
+bool wants(const decant_context* ctx, decant_log_level level);
 decant_status fail(decant_context* ctx, decant_status s, const std::string& msg);
 
 // Runs f inside the context's arena (its thread count), or directly.

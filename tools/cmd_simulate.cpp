@@ -170,8 +170,8 @@ int run_simulate(const SimulateOptions& o) {
   if (o.every < 1) fail("simulate: --every must be at least 1, got ", o.every);
   const io::Scene scene = io::load_scene(o.scene);
   const planner::PouringProblem problem = io::scene_to_problem(scene);
+  const planner::Trajectory q = trajectory_for(o, problem);  // bad input fails before the liquid is seeded
   const planner::LiquidSetup liquid = io::scene_to_liquid(scene);
-  const planner::Trajectory q = trajectory_for(o, problem);
   const int steps = q.steps() - 1;
   const fs::path dir(o.out);
   io::ensure_directory(dir);

@@ -22,3 +22,29 @@ endif()
 set_tests_properties(CApi.C99Client PROPERTIES LABELS unit)
 add_executable(decant_example_simulate_box ${PROJECT_SOURCE_DIR}/tools/examples/simulate_box.c)
 target_link_libraries(decant_example_simulate_box PRIVATE decant_c)
+
+# The C and Python clients against the CLI on tests/data/scenes/small_pour.json: the fixture
+# runs the CLI once (tests/tools/cli_reference.sh), the clients compare what they get through
+# the API with its files; `decant render` draws its frames (tests/tools/render_cli_test.py).
+add_executable(decant_frame_dump frame_dump.cpp)
+target_link_libraries(decant_frame_dump PRIVATE decant_io decant_warnings)
+set(DECANT_SMALL_POUR ${PROJECT_SOURCE_DIR}/tests/data/scenes/small_pour.json)
+set(DECANT_CLI_REFERENCE ${CMAKE_CURRENT_BINARY_DIR}/cli_reference)
+add_test(NAME CApi.CliReferenceScene
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/cli_reference.sh $<TARGET_FILE:decant>
+                 $<TARGET_FILE:decant_frame_dump> ${DECANT_SMALL_POUR} ${DECANT_CLI_REFERENCE})
+set_tests_properties(CApi.CliReferenceScene PROPERTIES LABELS scene FIXTURES_SETUP c_api_cli_reference)
+add_test(NAME CApi.C99ClientScene COMMAND decant_c_api_test ${DECANT_SMALL_POUR} ${DECANT_CLI_REFERENCE})
+set_tests_properties(CApi.C99ClientScene PROPERTIES LABELS scene FIXTURES_REQUIRED c_api_cli_reference)
+if(DECANT_PYTHON3)
+  add_test(NAME CApi.PythonCtypesClientScene
+           COMMAND ${DECANT_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/c_api_test.py $<TARGET_FILE:decant_c>
+                   ${DECANT_SMALL_POUR} ${DECANT_CLI_REFERENCE})
+  set_tests_properties(CApi.PythonCtypesClientScene PROPERTIES LABELS scene FIXTURES_REQUIRED c_api_cli_reference)
+  add_test(NAME RenderCli.FramesScene
+           COMMAND ${DECANT_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/render_cli_test.py $<TARGET_FILE:decant>
+                   ${DECANT_CLI_REFERENCE}/pour ${CMAKE_CURRENT_BINARY_DIR}/render_cli)
+  set_tests_properties(RenderCli.FramesScene PROPERTIES LABELS scene FIXTURES_REQUIRED c_api_cli_reference)
+endif()
+add_dependencies(decant_tools_tests decant_frame_dump decant_c_api_test decant_c)
+target_sources(decant_tools_tests PRIVATE simulate_cli_test.cpp)

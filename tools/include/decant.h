@@ -12,9 +12,12 @@
  *    the next call on that context. A handle (scene, simulator, plan) belongs to the
  *    context it was made with, which must outlive it. With a NULL context a call returns
  *    DECANT_ERROR_NULL_ARGUMENT and nothing else.
- *  - No process-wide mutable state: logging goes to the context's callback (none: silent).
- *  - Pointer arguments: "non-null" ones return DECANT_ERROR_NULL_ARGUMENT if NULL;
- *    "nullable" ones are optional.
+ *  - No process-wide mutable state: the library sets no global (thread count, logger, signal
+ *    handler); logging goes to the context's callback (none: silent), see "Logging" below.
+ *  - Pointer arguments are non-null unless marked "nullable": a NULL one returns
+ *    DECANT_ERROR_NULL_ARGUMENT (and changes nothing); "nullable" ones are optional. An
+ *    out-pointer (`out`, `count`, ...) is written only on success, except that *out of a
+ *    create/load/run call is set to NULL first.
  *  - Units SI, z up, angles in radians; poses as 4x4 row-major homogeneous matrices
  *    (world <- object).
  */
@@ -70,7 +73,20 @@ DECANT_API decant_status decant_context_create(decant_context** out);
 DECANT_API void decant_context_destroy(decant_context* ctx);
 /* The message of the last call on ctx if it failed, else "". ctx: nullable (returns ""). */
 DECANT_API const char* decant_last_error(const decant_context* ctx);
-/* callback: nullable (NULL: no logging). Called from the thread that made the call. */
+/* Logging. callback: nullable (NULL: no logging). Called from the thread that made the call,
+ * never concurrently for one context, with messages at or above min_level:
+ *   ERROR  the message of every failed call (the same text as decant_last_error);
+ *   WARN   the planner's pass-1 reach warning (init_only runs);
+ *   INFO   a scene loaded (file, robot, containers); a plan's set-up and each completed
+ *          iteration (dQ, outcome fractions, seconds);
+ *   DEBUG  every simulator step's statistics (substeps, pressure iterations and residual,
+ *          active voxels, max speed, seconds); each phase of a plan as it starts.
+ * Limitation: the C++ layers underneath report a few diagnostics of their own (a URDF visual
+ * mesh not found, a mesh with defects, the pass-1 reach warning of a full plan, solver
+ * residuals at debug level) through spdlog's default logger, which is process-wide: routing
+ * them per context would need that logger changed for the whole process, so this library
+ * leaves it alone (a host that uses spdlog itself decides where they go; by default spdlog
+ * prints warnings to stdout). */
 typedef void (*decant_log_fn)(decant_log_level level, const char* message, void* user);
 DECANT_API decant_status decant_context_set_log(decant_context* ctx, decant_log_fn callback,
                                                 decant_log_level min_level, void* user);
@@ -138,13 +154,19 @@ typedef void (*decant_progress_fn)(const char* label, long done, long total, voi
 typedef struct decant_plan_options {
   int init_only;                  /* 1: only the two initialization passes */
   int max_iterations;             /* refinement iterations (<= 0: the scene's) */
-  const volatile int* cancel;     /* nullable: set *cancel != 0 to stop within one step */
+  const volatile int* cancel;     /* nullable: set *cancel != 0 (from any thread) to stop:
+                                     a simulation pass stops within one step; the two
+                                     initialization passes (the optimizer) are not
+                                     interrupted, the flag is seen when they end; a flag set
+                                     before decant_plan_run returns at once */
   decant_progress_fn progress;    /* nullable */
   void* user;                     /* passed to progress */
 } decant_plan_options;
 DECANT_API decant_status decant_plan_options_default(decant_plan_options* options);
-/* Runs Algorithm 1 on the scene. On DECANT_ERROR_INFEASIBLE or _CANCELLED *out is still
- * set (what was completed can be read); on other errors *out is NULL. */
+/* Runs Algorithm 1 on the scene. ctx, scene, out: non-null; options: nullable (NULL: the
+ * defaults). On DECANT_ERROR_INFEASIBLE or _CANCELLED *out is still set (what was completed
+ * can be read: the completed iterations, the last one's trajectory); on other errors *out
+ * is NULL. */
 DECANT_API decant_status decant_plan_run(decant_context* ctx, const decant_scene* scene,
                                          const decant_plan_options* options, decant_plan** out);
 DECANT_API void decant_plan_destroy(decant_plan* plan);
