@@ -13,6 +13,7 @@
 #include "kernels/sparse_grid.h"
 #include "kernels/transfer.h"
 #include "kernels/vec3.h"
+#include "kernels/viscosity_solve.h"
 
 namespace decant::engine {
 
@@ -33,6 +34,8 @@ struct StepStats {
   int pressure_iterations = 0;      // max over substeps
   double pressure_residual = 0;     // max final relative residual over substeps
   int multigrid_levels = 0;
+  int viscosity_iterations = 0;     // kViscosity: PCG iterations, max over substeps (0: mu = 0)
+  double viscosity_residual = 0;    // kViscosity: max final relative residual over substeps
   std::size_t stuck_particles = 0;  // push-out found no solid normal (deep inside a solid)
   double max_speed = 0;             // m/s, particles, at the start of the last substep
   std::array<double, kNodeCount> node_seconds{};  // wall time per node, summed over substeps
@@ -68,6 +71,8 @@ struct FluidState {
   kernels::FaceFlags valid;              // kParticlesToGrid (scratch), kPressure (projected
                                          // faces), kExtrapolate (the band)
   kernels::PressureWorkspace pressure_ws;  // kPressure: matrix, multigrid levels
+  kernels::ViscositySystem viscosity_ws;   // kViscosity: stress weights, PCG vectors, multigrid
+                                           // (scratch: rebuilt by every solve, kept for its buffers)
 
   // --- statistics -----------------------------------------------------------------------
   StepStats stats;                       // the last completed step

@@ -70,7 +70,8 @@ std::size_t FluidState::memory_bytes() const {
              sizeof(Vec3f) +
          id.capacity() * 4 + topology.memory_bytes() + bins.memory_bytes() + faces(fraction) + faces(u_solid) +
          faces(u) + faces(u_old) + faces(weight) + phi.capacity() * 4 + pressure.capacity() * 4 +
-         valid[0].capacity() + valid[1].capacity() + valid[2].capacity() + pressure_ws.memory_bytes();
+         valid[0].capacity() + valid[1].capacity() + valid[2].capacity() + pressure_ws.memory_bytes() +
+         viscosity_ws.memory_bytes();
 }
 
 FluidState make_state(const FluidModel& model, std::vector<Vec3f> positions, std::vector<Vec3f> velocities) {
@@ -216,7 +217,10 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     }
   });
   auto* viscosity = make(Node::kViscosity, [this, &S, &m, faces_finite] {
-    apply_viscosity(m, S, graph_->dt);
+    const kernels::ViscosityResult r = apply_viscosity(m, S, graph_->dt);
+    StepStats& st = *graph_->stats;
+    st.viscosity_iterations = std::max(st.viscosity_iterations, r.iterations);
+    st.viscosity_residual = std::max(st.viscosity_residual, r.residual);
     faces_finite(S.u, "face velocities", Node::kViscosity);
   });
   auto* pressure = make(Node::kPressure, [this, &S, &m, thr, faces_finite] {

@@ -1,9 +1,8 @@
 // @file viscosity.h
 // @brief The viscosity slot of the step: the graph node kViscosity (between gravity and
-// pressure) calls apply_viscosity. It is the identity for now; issue 4 fills it with the
-// implicit solve u** - u* = dt mu div(grad u** + grad u**^T) (Algorithm 2; Batty &
-// Bridson 2008, "Accurate viscous free surfaces", is the variational form that fits the
-// pressure here).
+// pressure) calls apply_viscosity: the implicit solve u** - u* = dt mu div(grad u** +
+// grad u**^T) (Algorithm 2) in the variational form of Batty & Bridson 2008, "Accurate
+// viscous free surfaces" (kernels/viscosity_solve.h).
 //
 // What the slot sees (all in `state`, valid when it runs; layout in kernels/sparse_grid.h):
 //  - state.u[a][block*512+local]: MAC velocity component a (0 x, 1 y, 2 z) on the lower
@@ -29,7 +28,8 @@
 
 namespace decant::engine {
 
-// The identity today (returns without touching state). Returns the solver iterations (0).
-int apply_viscosity(const FluidModel& model, FluidState& state, double dt);
+// One implicit viscous step on state.u (kernels::solve_viscosity with state.viscosity_ws as
+// its buffers). model.viscosity == 0 returns at once (result.skipped) without touching u.
+kernels::ViscosityResult apply_viscosity(const FluidModel& model, FluidState& state, double dt);
 
 }  // namespace decant::engine

@@ -13,6 +13,7 @@
 
 #include "engine/scenes.h"
 #include "engine/simulator.h"
+#include "kernels/viscosity_solve.h"
 #include "tools/cli.h"
 
 namespace decant::cli {
@@ -45,21 +46,24 @@ int run_dambreak(const DamBreakOptions& o) {
   spdlog::info("dam break: voxel {} m, {} particles, {} steps of {:.4f} s", o.voxel, particles, o.steps,
                scene.model->step_dt);
   engine::Simulator sim(scene.model, std::move(scene.state));
-  std::vector<double> ms, us, sub, it, act, res;
+  std::vector<double> ms, us, sub, it, act, res, vit, vres;
   std::array<std::vector<double>, engine::kNodeCount> node_ms;
   std::size_t state_bytes = 0;
   for (int i = 0; i < o.steps; ++i) {
     const engine::StepStats& st = sim.step();
     state_bytes = std::max(state_bytes, sim.state().memory_bytes());
-    spdlog::debug("step {}: {:.1f} ms, {} substeps, {} pressure iterations (residual {:.2e}), {} active voxels",
+    spdlog::debug("step {}: {:.1f} ms, {} substeps, {} pressure iterations (residual {:.2e}), {} viscosity "
+                  "iterations (residual {:.2e}), {} active voxels",
                   st.step, st.seconds * 1e3, st.substeps, st.pressure_iterations, st.pressure_residual,
-                  st.active_voxels);
+                  st.viscosity_iterations, st.viscosity_residual, st.active_voxels);
     if (i == 0 && o.steps > 1) continue;  // medians over the steps after the first
     ms.push_back(st.seconds * 1e3);
     us.push_back(st.seconds * 1e6 / static_cast<double>(particles));
     sub.push_back(st.substeps);
     it.push_back(st.pressure_iterations);
     res.push_back(st.pressure_residual);
+    vit.push_back(st.viscosity_iterations);
+    vres.push_back(st.viscosity_residual);
     act.push_back(static_cast<double>(st.active_voxels));
     for (int k = 0; k < engine::kNodeCount; ++k)
       node_ms[static_cast<std::size_t>(k)].push_back(st.node_seconds[static_cast<std::size_t>(k)] * 1e3);
@@ -79,6 +83,9 @@ int run_dambreak(const DamBreakOptions& o) {
   j["steps"] = o.steps;
   j["pressure_residual"] = median(res);
   j["viscosity"] = scene.model->viscosity;
+  j["viscosity_iterations"] = median(vit);  // 0: mu = 0, the solve is skipped
+  j["viscosity_residual"] = median(vres);
+  j["viscosity_tolerance"] = kernels::ViscosityOptions{}.tolerance;
   j["state_bytes_per_particle"] = static_cast<double>(state_bytes) / static_cast<double>(particles);
   for (int k = 0; k < engine::kNodeCount; ++k)
     j["node_ms"][engine::node_name(static_cast<engine::Node>(k))] = median(node_ms[static_cast<std::size_t>(k)]);
@@ -91,6 +98,9 @@ int run_dambreak(const DamBreakOptions& o) {
     std::printf("  us per particle-step   %.3f\n", median(us));
     std::printf("  substeps               %.1f\n", median(sub));
     std::printf("  pressure iterations    %.1f (median residual %.2e)\n", median(it), median(res));
+    if (scene.model->viscosity > 0)
+      std::printf("  viscosity iterations   %.1f (median residual %.2e, tolerance %.0e)\n", median(vit),
+                  median(vres), kernels::ViscosityOptions{}.tolerance);
     std::printf("  active voxels          %.0f\n", median(act));
     std::printf("  peak RSS               %.1f MiB\n", static_cast<double>(peak_rss_bytes()) / (1 << 20));
     std::printf("  state bytes/particle   %.0f\n", j["state_bytes_per_particle"].get<double>());

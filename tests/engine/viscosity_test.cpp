@@ -194,13 +194,22 @@ TEST(SceneViscosity, HighViscosityAtLargeStepIsStable) {
   Simulator sim(model, make_state(*model, std::move(pos), std::move(vel)));
   double e = kinetic_energy(sim.state()), worst = 0;
   const double e0 = e;
+  int max_iterations = 0;
   for (int i = 0; i < 50; ++i) {
-    sim.step();
+    const StepStats& st = sim.step();
+    // The step reports the viscous solve: it ran (mu > 0), converged to the solver's
+    // tolerance, and within the bounded iteration count of the multigrid-preconditioned
+    // CG (the kernel test's bound, 25; measured <= 8 here).
+    EXPECT_GT(st.viscosity_iterations, 0) << "step " << i;
+    EXPECT_LE(st.viscosity_iterations, 25) << "step " << i;
+    EXPECT_LE(st.viscosity_residual, kernels::ViscosityOptions{}.tolerance) << "step " << i;
+    max_iterations = std::max(max_iterations, st.viscosity_iterations);
     const double e1 = kinetic_energy(sim.state());
     worst = std::max(worst, e1 / e - 1);
     EXPECT_LE(e1, e * (1 + 1e-3)) << "step " << i;
     e = e1;
   }
-  std::printf("mu 50: kinetic energy %.3g -> %.3g, worst step growth %.2e\n", e0, e, worst);
+  std::printf("mu 50: kinetic energy %.3g -> %.3g, worst step growth %.2e, at most %d viscosity iterations\n", e0,
+              e, worst, max_iterations);
   EXPECT_LT(e, 0.5 * e0);  // and it is dissipated, not just kept
 }
