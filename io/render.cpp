@@ -501,7 +501,9 @@ Image render_scene(const RenderScene& s, const RenderOptions& o) {
 
   Image img = b.colour.downsampled(ss);
   if (o.colour_bar && !s.speed.empty())
-    draw_colour_bar_at(img, img.width() - colour_bar_width() - 10, 10, std::max(80, img.height() * 2 / 5), vmax);
+    // Below the title's rows when there is a title: a long title then never runs under it.
+    draw_colour_bar_at(img, img.width() - colour_bar_width() - 10, o.title.empty() ? 10 : title_room(),
+                       std::max(80, img.height() * 2 / 5), vmax);
   if (!o.title.empty()) img.draw_text(12, 12, o.title, kBlack, 2);
   return img;
 }
