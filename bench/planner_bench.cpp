@@ -1,6 +1,8 @@
 // Planner benchmarks (issue 6): per-row kinematics, every energy and constraint family
 // with its gradient, and the two-pass initialization Q_C1 + Q_C2 for N = 1501, D = 7
-// (iiwa14, tests/io/iiwa_problem.h). Run from a Release build:
+// (iiwa14: the hand-built problem of tests/io/iiwa_problem.h with an analytic field, and
+// the bundled scene bench/scenes/iiwa_bottle_glass.json with its OpenVDB field). Run from
+// a Release build:
 //   build/bench/decant_planner_bench --benchmark_filter=Initialization
 #include <benchmark/benchmark.h>
 
@@ -11,6 +13,7 @@
 #include "planner/energies/obstacle.h"
 #include "planner/energies/pouring.h"
 #include "planner/energies/smooth.h"
+#include "io/scene_to_problem.h"
 #include "planner/initialization.h"
 #include "tests/io/iiwa_problem.h"
 
@@ -20,6 +23,12 @@ using namespace decant;
 
 const planner::PouringProblem& problem() {
   static const planner::PouringProblem p = testing::iiwa_bottle_glass_problem();
+  return p;
+}
+
+const planner::PouringProblem& bundled_problem() {
+  static const planner::PouringProblem p = io::load_pouring_problem(
+      std::string(DECANT_TEST_DATA_DIR) + "/../../bench/scenes/iiwa_bottle_glass.json");
   return p;
 }
 
@@ -94,23 +103,63 @@ BENCHMARK(BM_Constraint<planner::ObstacleClearance>)->Unit(benchmark::kMicroseco
 BENCHMARK(BM_Constraint<planner::SelfClearance>)->Unit(benchmark::kMicrosecond);
 
 // Q_C1 + Q_C2 (Algorithm 1, lines 1–2): the issue's target is ≤ 2 s on 2 cores.
-void BM_Initialization(benchmark::State& state) {
-  planner::PouringProblem p = problem();
-  p.solver.parameterization =
-      state.range(0) == 0 ? planner::Parameterization::Increments : planner::Parameterization::Positions;
+void initialization_counters(benchmark::State& state, const planner::PouringProblem& p) {
   for (auto _ : state) {
     const planner::InitializationResult r = planner::initialize(p);
     const int evals = r.pass1.evaluations + r.pass2.evaluations;
     state.counters["feasible"] = r.feasible;
     state.counters["evaluations"] = evals;
+    state.counters["pass1_evals"] = r.pass1.evaluations;
+    state.counters["pass2_evals"] = r.pass2.evaluations;
     state.counters["pass1_s"] = r.pass1.seconds;
     state.counters["pass2_s"] = r.pass2.seconds;
+    state.counters["total_s"] = r.seconds;
     state.counters["ms_per_evaluation"] = 1e3 * (r.pass1.seconds + r.pass2.seconds) / evals;
-    state.counters["reach_mm"] = 1e3 * r.pass1_end.opening_distance;
+    state.counters["reach_mm"] = 1e3 * r.pass1_end.hint_distance;
+    state.counters["height_mm"] = 1e3 * r.pass1_end.height;
     state.counters["tilt_deg"] = r.pass2_end.axis_tilt_deg;
   }
 }
-BENCHMARK(BM_Initialization)->Arg(0)->Arg(1)->Unit(benchmark::kSecond)->Iterations(1);
+void BM_Initialization(benchmark::State& state) {
+  planner::PouringProblem p = problem();
+  p.solver.parameterization =
+      state.range(0) == 0 ? planner::Parameterization::Increments : planner::Parameterization::Positions;
+  initialization_counters(state, p);
+}
+BENCHMARK(BM_Initialization)->Arg(0)->Arg(1)->Unit(benchmark::kSecond)->Iterations(1)
+    ->MeasureProcessCPUTime()->UseRealTime();
+
+// The bundled scene: OpenVDB distance field, fitted container spheres. Arg 0: c_hint's
+// target above the glass (planner/hint_target.h); Arg 1: at c_Os0 itself (the paper's
+// literal target, unreachable under the hard clearances: the earlier behaviour); Arg 2: as
+// 0 with the joint positions as variables (optimizer.h). CPU time is the process's (all
+// threads): on an idle 2-core machine the wall time is about CPU / 2.
+void BM_InitializationBundled(benchmark::State& state) {
+  planner::PouringProblem p = bundled_problem();
+  if (state.range(0) == 1) p.hint_height = 0.0;
+  if (state.range(0) == 2) p.solver.parameterization = planner::Parameterization::Positions;
+  state.counters["hint_height_mm"] = 1e3 * p.hint_height;
+  initialization_counters(state, p);
+}
+BENCHMARK(BM_InitializationBundled)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1)
+    ->MeasureProcessCPUTime()->UseRealTime();
+
+// One objective evaluation with gradient (kinematics + every initialization energy) and
+// the three constraint families on the bundled scene at a perturbed trajectory.
+void BM_EvaluationBundled(benchmark::State& state) {
+  const auto& p = bundled_problem();
+  planner::TrajectoryOptimizer opt(p);
+  planner::add_initialization_energies(opt, p, p.hint_weight_pass1);
+  Eigen::MatrixXd q = sample_trajectory(p);
+  Eigen::MatrixXd g;
+  for (auto _ : state) {
+    q(1, 0) += 1e-12;
+    benchmark::DoNotOptimize(opt.evaluate(q, &g));
+  }
+  state.counters["field_queries"] = static_cast<double>(opt.kinematics().field_queries());
+  state.counters["spheres_x_rows"] = static_cast<double>(opt.kinematics().spheres()) * p.steps();
+}
+BENCHMARK(BM_EvaluationBundled)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
 }  // namespace
 

@@ -5,6 +5,7 @@
 #include "io/mesh_loader.h"
 #include "kernels/error.h"
 #include "planner/collision_spheres.h"
+#include "planner/hint_target.h"
 #include "planner/vdb_distance_field.h"
 
 namespace decant::io {
@@ -53,6 +54,7 @@ planner::PouringProblem scene_to_problem(const Scene& scene, const ProblemOption
   p.fill_limits_from_robot();
   try {
     p.validate();
+    if (options.hint_above_target) p.hint_height = planner::hint_height_for_clearance(p).height;
   } catch (const Error& e) {
     fail(file, ": ", e.what());
   }

@@ -10,6 +10,8 @@
 //   grasp, c_Od and its frame <- robot.grasp, source opening (container frame)
 //   c_Os0      <- target pose · target opening centre
 //   T, Δt, T_P1, w (both passes), ε <- scene.time, scene.planner
+//   hint_height <- planner::hint_height_for_clearance: c_hint's target above c_Os0 at
+//                 which the horizontal source container keeps ε (planner/hint_target.h)
 //   q_1        <- robot.start; limits from the URDF
 // Throws decant::Error naming the scene file and what is missing (no robot, no source or
 // target, a container not analysed) or inconsistent (planner::PouringProblem::validate).
@@ -26,6 +28,7 @@ struct ProblemOptions {
   double field_voxel_size = 0.005;  // m, of the obstacles' distance grid
   double field_band = 0.15;         // m, distances resolved up to this
   int container_spheres = 8;        // at most, fitted to the source container
+  bool hint_above_target = true;    // false: c_hint targets c_Os0 itself (the paper's)
 };
 
 planner::PouringProblem scene_to_problem(const Scene& scene, const ProblemOptions& options = {});

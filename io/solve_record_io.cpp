@@ -64,17 +64,24 @@ nlohmann::json solve_record_to_json(const planner::SolveRecord& r) {
           {"iterations", it}};
 }
 
+namespace {
+nlohmann::json phase_end_json(const char* pass, const planner::PhaseEndReport& e) {
+  return {{"pass", pass},
+          {"opening_distance_m", e.opening_distance},
+          {"hint_distance_m", e.hint_distance},
+          {"horizontal_offset_m", e.horizontal_offset},
+          {"height_m", e.height},
+          {"axis_tilt_deg", e.axis_tilt_deg}};
+}
+}  // namespace
+
 nlohmann::json initialization_to_json(const planner::InitializationResult& r) {
   nlohmann::json passes = nlohmann::json::array({solve_record_to_json(r.pass1)});
   nlohmann::json ends = nlohmann::json::array(
-      {{{"pass", "pass1"},
-        {"opening_distance_m", r.pass1_end.opening_distance},
-        {"axis_tilt_deg", r.pass1_end.axis_tilt_deg}}});
+      {phase_end_json("pass1", r.pass1_end)});
   if (r.pass2_run) {
     passes.push_back(solve_record_to_json(r.pass2));
-    ends.push_back({{"pass", "pass2"},
-                    {"opening_distance_m", r.pass2_end.opening_distance},
-                    {"axis_tilt_deg", r.pass2_end.axis_tilt_deg}});
+    ends.push_back(phase_end_json("pass2", r.pass2_end));
   }
   return {{"feasible", r.feasible},
           {"infeasible", r.infeasible},

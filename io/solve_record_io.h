@@ -4,7 +4,8 @@
 // solve.json of `decant plan --init-only`:
 //   {"feasible": bool, "infeasible": "...", "seconds": s,
 //    "passes": [ <solve record>, ... ], "phase_end": [{"pass": "pass1", "opening_distance_m": …,
-//    "axis_tilt_deg": …}, …]}
+//    "hint_distance_m": …, "horizontal_offset_m": …, "height_m": …, "axis_tilt_deg": …}, …]}
+//    (planner::PhaseEndReport)
 // A solve record: {"pass", "parameterization", "status", "feasible", "infeasible",
 //   "variables", "evaluations", "gradient_evaluations", "seconds", "seconds_per_evaluation",
 //   "objective", "terms": {name: value}, "families": [{"name", "unit", "enforced_as",

@@ -18,6 +18,12 @@ class DistanceField {
   virtual double distance(const Eigen::Vector3d& p, Eigen::Vector3d* gradient = nullptr) const = 0;
   // The largest distance the field resolves; energies use margins far below it.
   virtual double max_distance() const = 0;
+  // A lower bound on distance(p) from d_a = distance(a) at another point a, so that a
+  // sphere far from every obstacle need not be queried at every row
+  // (TrajectoryKinematics). The default holds for a true distance (1-Lipschitz).
+  virtual double lower_bound(const Eigen::Vector3d& a, double d_a, const Eigen::Vector3d& p) const {
+    return d_a - (p - a).norm();
+  }
 };
 
 }  // namespace decant::planner

@@ -27,7 +27,11 @@ PhaseEndReport phase_end(TrajectoryKinematics& kin, const Eigen::MatrixXd& q) {
   kin.compute(q);
   const int p = kin.problem().phase_steps();
   PhaseEndReport r;
-  r.opening_distance = (kin.opening(p) - kin.problem().target_opening).norm();
+  const Eigen::Vector3d off = kin.opening(p) - kin.problem().target_opening;
+  r.opening_distance = off.norm();
+  r.hint_distance = (kin.opening(p) - kin.problem().hint_target()).norm();
+  r.horizontal_offset = off.head<2>().norm();
+  r.height = off.z();
   const double az = std::clamp(kin.axis(p).z() / kin.axis(p).norm(), -1.0, 1.0);
   r.axis_tilt_deg = std::abs(std::asin(az)) * 180.0 / std::numbers::pi;
   return r;
@@ -56,25 +60,26 @@ InitializationResult initialize(const PouringProblem& problem) {
                      res.pass1.infeasible;
     return done();
   }
-  if (res.pass1_end.opening_distance > problem.reach_tolerance) {
+  if (res.pass1_end.hint_distance > problem.reach_tolerance) {
     std::ostringstream os;
     os.precision(4);
     os << "after pass 1 (w = " << problem.hint_weight_pass1
-       << ") the source opening centre is " << res.pass1_end.opening_distance
-       << " m from the target opening centre at step P = " << p << " (t = " << p * problem.dt
+       << ") the source opening centre is " << res.pass1_end.hint_distance << " m from "
+       << (problem.hint_height > 0 ? "the hint target (" + std::to_string(problem.hint_height) +
+                                         " m above the target opening centre)"
+                                   : std::string("the target opening centre"))
+       << " at step P = " << p << " (t = " << p * problem.dt
        << " s); wanted <= " << problem.reach_tolerance
        << " m while the limits and clearances hold (NLopt ended with '" << res.pass1.status
        << "' after " << res.pass1.evaluations << " evaluations)";
-    if (res.pass1_end.opening_distance > problem.reach_limit) {
+    if (res.pass1_end.hint_distance > problem.reach_limit) {
       // Farther than the reach limit: the target is out of reach; no pass 2.
       res.infeasible = "infeasible: target out of reach: " + os.str() + "; the limit is " +
                        std::to_string(problem.reach_limit) + " m";
       return done();
     }
-    // Within the limit but not the tolerance: the clearances keep the opening off the
-    // target's rim-plane centre (a horizontal container cannot sink its mouth into the
-    // opening while its body stays clear of the rim). Recorded; pass 2 and the
-    // simulation-guided refinement go on from here.
+    // Within the limit but not the tolerance: recorded; pass 2 and the simulation-guided
+    // refinement go on from here.
     res.reach_warning = os.str();
   }
 

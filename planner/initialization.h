@@ -7,11 +7,11 @@
 // Both subject to the hard limits and clearances of optimizer.h.
 //
 // Pass 1 should bring the source opening centre within problem.reach_tolerance of the
-// target's at row P. If it ends farther than problem.reach_limit (the target is out of
-// reach) or pass 1 ends infeasible, the result is infeasible with a sentence saying why,
-// and pass 2 is not run. Between the two, the miss is recorded in reach_warning and pass 2
-// runs: hard clearances can keep a container's mouth centimetres above the target's
-// rim-plane centre, where the simulation-guided refinement takes over.
+// hint target problem.hint_target() at row P: c_Os0 itself, or the admissible point
+// above it (planner/hint_target.h). If it ends farther than problem.reach_limit (the
+// target is out of reach) or pass 1 ends infeasible, the result is infeasible with a
+// sentence saying why, and pass 2 is not run. Between the two, the miss is recorded in
+// reach_warning and pass 2 runs (the simulation-guided refinement takes over).
 //
 // The planning loop (issue 7) builds its optimizer the same way, with
 // add_initialization_energies(..., include_hint = false) plus its c_guide*.
@@ -33,6 +33,9 @@ void add_initialization_energies(TrajectoryOptimizer& opt, const PouringProblem&
 // What the source container does at row P of a trajectory.
 struct PhaseEndReport {
   double opening_distance = 0.0;  // ‖c(q_P) − c_Os0‖ (m)
+  double hint_distance = 0.0;     // ‖c(q_P) − hint_target()‖ (m): what reach_tolerance bounds
+  double horizontal_offset = 0.0; // ‖(c(q_P) − c_Os0)_xy‖ (m): how far off the target's axis
+  double height = 0.0;            // (c(q_P) − c_Os0)_z (m): above the target's rim plane
   double axis_tilt_deg = 0.0;     // angle between the container axis and the horizontal plane
 };
 PhaseEndReport phase_end(TrajectoryKinematics& kin, const Eigen::MatrixXd& q);

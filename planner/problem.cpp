@@ -75,6 +75,8 @@ void PouringProblem::validate() const {
       fail("problem: self-collision pair (", a, ", ", b, ") is out of range for ", ns, " spheres");
   if (!target_opening.allFinite() || !source_opening.allFinite())
     fail("problem: the opening centres must be finite");
+  if (!(hint_height >= 0) || !std::isfinite(hint_height))
+    fail("problem: hint height must be a finite number >= 0 (m), got ", hint_height);
   if (std::abs(source_axis().norm() - 1.0) > 1e-6)
     fail("problem: the source opening frame's z axis has length ", source_axis().norm(),
          "; expected a rotation matrix");

@@ -74,6 +74,10 @@ struct PouringProblem {
   Eigen::Matrix3d source_opening_frame = Eigen::Matrix3d::Identity(); // its frame (columns),
                                                                       // container frame
   Eigen::Vector3d target_opening = Eigen::Vector3d::Zero();           // c_Os0, world
+  // c_hint pulls c_Od to c_Os0 + hint_height·Z, not to c_Os0 itself: with hard clearances
+  // the rim-plane centre is out of reach of a horizontal container (planner/hint_target.h
+  // computes the height; 0: the paper's c_Os0). c_dir and c_guide* aim at c_Os0.
+  double hint_height = 0.0;  // m, >= 0
 
   double duration = 15.0;        // T (s)
   double dt = 0.01;              // Δt (s)
@@ -82,7 +86,7 @@ struct PouringProblem {
   double hint_weight_pass2 = 0.1;  // w of c_hint in pass 2
   double safety_margin = 0.01;     // ε (m): spheres keep this clearance
   double speed_floor = 1e-3;       // δ (m/s) in ‖ẋ‖_δ = sqrt(‖ẋ‖² + δ²) (c_obs weighting)
-  double reach_tolerance = 0.01;   // pass 1 should bring c_Od within this of c_Os0 (m)
+  double reach_tolerance = 0.01;   // pass 1 should bring c_Od within this of hint_target() (m)
   double reach_limit = 0.10;       // farther than this after pass 1: out of reach (m)
 
   Eigen::VectorXd q1;        // the first configuration (D)
@@ -98,6 +102,10 @@ struct PouringProblem {
   int dofs() const { return robot.dofs(); }
   // The container's axis (opening frame z) in the container frame.
   Eigen::Vector3d source_axis() const { return source_opening_frame.col(2); }
+  // The point c_hint pulls the source opening centre to at row P (world).
+  Eigen::Vector3d hint_target() const {
+    return target_opening + Eigen::Vector3d(0.0, 0.0, hint_height);
+  }
 
   // Fills lower/upper/velocity from the robot model where they are empty.
   void fill_limits_from_robot();

@@ -29,6 +29,10 @@ class VdbDistanceField final : public DistanceField {
 
   double distance(const Eigen::Vector3d& p, Eigen::Vector3d* gradient = nullptr) const override;
   double max_distance() const override;
+  // Trilinear interpolation of 1-Lipschitz samples is √3-Lipschitz (each partial derivative
+  // is a convex combination of differences ≤ 1 along its axis), and the value jumps up by
+  // at most 1.5 voxels where it is clamped to the band: min(d_a, band − 1.5h) − √3‖p − a‖.
+  double lower_bound(const Eigen::Vector3d& a, double d_a, const Eigen::Vector3d& p) const override;
   double voxel_size() const;
   double build_seconds() const;       // wall-clock time of the construction
   std::size_t active_voxels() const;

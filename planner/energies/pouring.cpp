@@ -39,7 +39,7 @@ double DirectionEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixX
 double HintEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const {
   const PouringProblem& pb = kin.problem();
   const int p = pb.phase_steps();
-  const Eigen::Vector3d dl = pb.target_opening - kin.opening(p);
+  const Eigen::Vector3d dl = pb.hint_target() - kin.opening(p);
   if (grad) grad->row(p) += (-2.0 * w_) * (kin.opening_jacobian(p).transpose() * dl).transpose();
   return w_ * dl.squaredNorm();
 }

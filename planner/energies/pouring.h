@@ -6,7 +6,9 @@
 // Z = (0,0,1) = −gravity, c_Os0 the target opening centre:
 //   c_orient = (Zᵀ a(q_P))²                         the axis is horizontal at P
 //   c_dir    = Σ_{i=1}^{P} ((c_Os0 − c(q_i)) ×₂ a(q_i))²   ×₂: 2-D cross of the x,y parts
-//   c_hint   = w ‖c_Os0 − c(q_P)‖²                   w = 1e3 in pass 1, 0.1 in pass 2
+//   c_hint   = w ‖h_Os0 − c(q_P)‖²                   w = 1e3 in pass 1, 0.1 in pass 2
+// h_Os0 = problem.hint_target() = c_Os0 + h·Z: the paper's c_Os0 raised to where a
+// horizontal container keeps its hard clearance (planner/hint_target.h; h = 0: c_Os0).
 // Gradients through the opening Jacobian dc/dq and da/dq (trajectory_kinematics.h).
 #pragma once
 

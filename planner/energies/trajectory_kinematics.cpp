@@ -56,6 +56,9 @@ TrajectoryKinematics::TrajectoryKinematics(const PouringProblem& problem)
   const int blocks = std::min(kBlocks, n_);
   rows_per_block_ = (n_ + blocks - 1) / blocks;
   data_.reserve(blocks);
+  anchor_.assign(static_cast<std::size_t>(blocks) * s_, Eigen::Vector3d::Zero());
+  anchor_distance_.assign(static_cast<std::size_t>(blocks) * s_, 0.0);
+  queries_.assign(blocks, 0);
   for (int b = 0; b < blocks; ++b) {
     data_.emplace_back(problem.robot);
     qrow_.emplace_back(Eigen::VectorXd::Zero(d_));
@@ -88,11 +91,27 @@ void TrajectoryKinematics::compute_row(int i, int block) {
   qi = q_.row(i).transpose();
   forward_kinematics(robot, data, qi);
   const DistanceField* field = problem_.field.get();
+  const bool first_of_block = i == block * rows_per_block_;
+  if (first_of_block) queries_[block] = 0;
   for (int k = 0; k < s_; ++k) {
     const CollisionSphere& s = problem_.spheres.spheres[k];
     const Eigen::Vector3d x = data.link_pose[s.link] * s.centre;
     centre_[idx(i, k)] = x;
-    if (field && !sphere_dofs_[k].empty()) distance_[idx(i, k)] = field->distance(x);
+    if (!field || sphere_dofs_[k].empty()) continue;
+    // The anchor's lower bound (see the header) or an exact query that becomes the anchor.
+    const std::size_t a = static_cast<std::size_t>(block) * s_ + k;
+    if (!first_of_block) {
+      const double bound = field->lower_bound(anchor_[a], anchor_distance_[a], x);
+      if (bound > s.radius + problem_.safety_margin + kExactBand) {
+        distance_[idx(i, k)] = bound;
+        continue;
+      }
+    }
+    const double d = field->distance(x);
+    ++queries_[block];
+    distance_[idx(i, k)] = d;
+    anchor_[a] = x;
+    anchor_distance_[a] = d;
   }
   for (int d = 0; d < d_; ++d) {
     const int j = robot.chain_joints[d];
@@ -111,6 +130,12 @@ void TrajectoryKinematics::compute_row(int i, int block) {
   angular_jacobian(robot, data, tip, W);
   Eigen::Map<Eigen::Matrix3Xd> Ja(axis_jac_.data() + 3 * d_ * i, 3, d_);
   for (int d = 0; d < d_; ++d) Ja.col(d) = W.col(d).cross(a);
+}
+
+long TrajectoryKinematics::field_queries() const {
+  long n = 0;
+  for (long q : queries_) n += q;
+  return n;
 }
 
 void TrajectoryKinematics::add_sphere_jacobian_t(int i, int k, const Eigen::Vector3d& f,

@@ -8,9 +8,18 @@
 // angular Jacobian). Sphere Jacobians are not stored: only the few spheres near an
 // obstacle need one, and J_ik column d is axis_d × (x_ik − origin_d) from the chain
 // joints' world axes and origins, which are stored per row (add_sphere_jacobian_t).
-// compute() fills everything in parallel over rows (oneTBB), each row independently, so
-// the result does not depend on the thread count. Storage is sized once by the
-// constructor; compute() allocates nothing.
+// compute() fills everything in parallel over a fixed partition of the rows into blocks
+// (oneTBB), so the result does not depend on the thread count. Storage is sized once by
+// the constructor; compute() allocates nothing.
+//
+// Distances are exact only where they matter. c_obs and the clearance constraints use
+// d(x_ik) only where d < r_k + ε (+ 1 mm of constraint tightening, constraints.h). Inside
+// a block the rows are visited in order, and a sphere's distance at the last exact query
+// (the anchor) bounds it from below at the next rows (DistanceField::lower_bound); while
+// that bound exceeds r_k + ε + kExactBand the bound is stored instead of querying the
+// field. So distance(i, k) is exact wherever it is below r_k + ε + kExactBand and a lower
+// bound above that threshold elsewhere: every energy and constraint value is the same as
+// with exact queries, and a reported clearance slack is never larger than the true one.
 #pragma once
 
 #include <Eigen/Core>
@@ -41,8 +50,12 @@ class TrajectoryKinematics {
   // from the static obstacles is the scene's, not the trajectory's, so c_obs and the
   // clearance constraint leave it out (a robot base may stand on the table).
   bool sphere_moves(int k) const { return !sphere_dofs_[k].empty(); }
-  // d(x_ik) of problem().field (+inf without a field), without its gradient.
+  // d(x_ik) of problem().field (+inf without a field), without its gradient; exact below
+  // r_k + ε + kExactBand, a lower bound above it (see @file).
   double distance(int i, int k) const { return distance_[idx(i, k)]; }
+  static constexpr double kExactBand = 0.005;  // m
+  // Field queries made by the last compute() that did work (for benchmarks).
+  long field_queries() const;
   // out[d] += f · J_ik.col(d) for every dof d (J_ik = ∂x_ik/∂q_i, 3 × D): the gradient
   // contribution of a force f = ∂E/∂x_ik. `out` has D entries.
   void add_sphere_jacobian_t(int i, int k, const Eigen::Vector3d& f, double* out) const;
@@ -78,6 +91,10 @@ class TrajectoryKinematics {
   std::vector<RobotData> data_;
   std::vector<Eigen::VectorXd> qrow_;
   std::vector<Eigen::Matrix3Xd> angular_;
+  // Per (block, sphere): the anchor of the lower bound (point, exact distance there).
+  std::vector<Eigen::Vector3d> anchor_;
+  std::vector<double> anchor_distance_;
+  std::vector<long> queries_;  // per block
   int rows_per_block_ = 1;
 };
 

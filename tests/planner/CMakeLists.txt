@@ -10,4 +10,5 @@ decant_add_test_executable(decant_planner_tests
     container_analysis_test.cpp
   LIBS decant_planner)
 # Trajectory optimization (issue 6).
-target_sources(decant_planner_tests PRIVATE energies_test.cpp nlopt_adapter_test.cpp optimizer_test.cpp)
+target_sources(decant_planner_tests PRIVATE energies_test.cpp nlopt_adapter_test.cpp optimizer_test.cpp
+  hint_target_test.cpp)

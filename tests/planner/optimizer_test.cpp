@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <iostream>
+#include <string>
 
 #include "kernels/error.h"
 #include "planner/initialization.h"
@@ -93,6 +94,59 @@ TEST(ToyInitializationReport, StartInCollisionNamesStepZero) {
   EXPECT_NE(r.infeasible.find("clearance_static"), std::string::npos) << r.infeasible;
   EXPECT_NE(r.infeasible.find("step 0"), std::string::npos) << r.infeasible;
   EXPECT_EQ(r.pass1.status, "start_infeasible");
+}
+
+// What solve() reports when its result is infeasible, on a trajectory that bends joint 2
+// into the floor on rows 30..40 (from q_1 in one step and back: too fast as well). A solve
+// from a feasible q_1 practically never ends infeasible (AUGLAG keeps its best feasible
+// point and q_1 held still is feasible), so the report is checked on the trajectory itself
+// through the same check()/describe() that solve() uses.
+TEST(ToyInitializationReport, InfeasibleTrajectoryNamesConstraintAndStep) {
+  PouringProblem p = reachable_toy();
+  TrajectoryOptimizer opt(p);
+  Eigen::MatrixXd q = p.q1.transpose().replicate(p.steps(), 1);
+  auto lowest = [&](int row) {
+    double z = 1e9;
+    for (int k = 0; k < opt.kinematics().spheres(); ++k)
+      if (opt.kinematics().sphere_moves(k))
+        z = std::min(z, opt.kinematics().centre(row, k).z() - p.spheres.spheres[k].radius);
+    return z;
+  };
+  double z0 = 0, zb = 1e9, bend = 0;
+  for (double b : {0.8, -0.8}) {
+    Eigen::MatrixXd t = q;
+    for (int i = 30; i <= 40; ++i) t(i, 1) += b;
+    opt.kinematics().compute(t);
+    z0 = lowest(0);
+    if (lowest(35) < zb) zb = lowest(35), bend = b;
+  }
+  for (int i = 30; i <= 40; ++i) q(i, 1) += bend;
+  ASSERT_GT(z0 - zb, 0.05);  // the bend lowers the arm by centimetres
+  // The floor 0.75 (z0 − zb) below q_1's lowest sphere: q_1 clear by more than ε, the bend
+  // through it.
+  p.field = std::make_shared<testing::PlaneField>(z0 - 0.75 * (z0 - zb));
+  TrajectoryOptimizer checker(p);
+  bool saw_clearance = false, saw_velocity = false;
+  for (const FamilyReport& f : checker.check(q)) {
+    const std::string text = describe(f, p.dt);
+    std::cout << text << "\n";
+    if (f.name == "clearance_static") {
+      saw_clearance = true;
+      EXPECT_GT(f.worst.amount, 0.0) << text;
+      EXPECT_GE(f.worst.step, 30) << text;
+      EXPECT_LE(f.worst.step, 40) << text;
+      EXPECT_NE(text.find("violates"), std::string::npos) << text;
+      EXPECT_NE(text.find("sphere"), std::string::npos) << text;
+      EXPECT_NE(text.find("at step " + std::to_string(f.worst.step)), std::string::npos) << text;
+    }
+    if (f.name == "velocity") {
+      saw_velocity = true;
+      EXPECT_TRUE(f.worst.step == 30 || f.worst.step == 41) << text;
+      EXPECT_NE(text.find("joint '" + p.robot.dof_names()[1] + "'"), std::string::npos) << text;
+    }
+  }
+  EXPECT_TRUE(saw_clearance);
+  EXPECT_TRUE(saw_velocity);
 }
 
 TEST(Optimizer, RejectsStartNotAtQ1) {
