@@ -78,13 +78,18 @@ inline long step_slot(const std::vector<int32_t>& slot_nbr, std::size_t k, Int3 
   return offset_slot(slot_nbr, k, l, d[0], d[1], d[2]);
 }
 
-}  // namespace
-
-long ViscositySystem::loc(long global) const {
+// Global cell -> compact index, or -1 (ViscositySystem::loc). build() calls it per cell
+// and stencil point: as a member of a shared library it would be called through the PLT
+// (not inlined: 4.6% of a solve's profile at 0.04 m), so build() uses this internal copy.
+inline long compact(const std::vector<int32_t>& slot, long global) {
   if (global < 0) return -1;
-  const int32_t s = slot_[static_cast<std::size_t>(global) / kNc];
+  const int32_t s = slot[static_cast<std::size_t>(global) / kNc];
   return s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + (global % kBlockVoxels);
 }
+
+}  // namespace
+
+long ViscositySystem::loc(long global) const { return compact(slot_, global); }
 
 std::size_t ViscositySystem::memory_bytes() const {
   std::size_t s = (wc_.capacity() + phi_eff_.capacity()) * 4 + solid_cell_.capacity() + work_slots_.capacity() * 4 +
@@ -199,7 +204,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           const Int3 lc = local_coord(l);
           for (int a = 0; a < 3; ++a)
             for (int sg = -1; sg <= 1; sg += 2) {
-              const long ng = step(topo, b, lc, a, sg), ni = loc(ng);
+              const long ng = step(topo, b, lc, a, sg), ni = compact(slot_, ng);
               if (ni >= 0 && !solid_cell_[static_cast<std::size_t>(ni)]) v = std::min(v, phi[static_cast<std::size_t>(ng)]);
             }
         }
@@ -232,7 +237,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           const long gA = offset_cell(topo, b, lc, da[0], da[1], da[2]);                          // c - e_alpha
           const long gB = offset_cell(topo, b, lc, db[0], db[1], db[2]);                          // c - e_beta
           const long gAB = offset_cell(topo, b, lc, da[0] + db[0], da[1] + db[1], da[2] + db[2]);  // both
-          const long iA = loc(gA), iB = loc(gB), iAB = loc(gAB);
+          const long iA = compact(slot_, gA), iB = compact(slot_, gB), iAB = compact(slot_, gAB);
           const double ve = liquid_fraction(0.25 * (pe(static_cast<long>(i)) + pe(iA) + pe(iB) + pe(iAB)), h);
           if (ve <= 0) continue;
           double m = mu(static_cast<long>(c));
