@@ -452,6 +452,7 @@ extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene
         capi::log(ctx, DECANT_LOG_DEBUG, "plan: " + p.label);
       }
       if (o.progress) o.progress(p.label.c_str(), p.done, p.total, o.user);
+      if (o.cancel && *o.cancel) cancel.store(true);  // set by the callback itself: no step more
     };
     planner::PlanResult partial;  // what a cancelled run completed (planner::plan throws)
     auto on_iteration = [&](const planner::LoopIteration& it) {

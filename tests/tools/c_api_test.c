@@ -38,6 +38,26 @@ static void on_log(decant_log_level level, const char* message, void* user) {
   }
 }
 
+/* Sets the cancel flag from the progress callback after the third step of the first
+ * simulation pass, and counts the steps reported after that. */
+typedef struct cancel_state {
+  volatile int flag;
+  long set_at, steps_after;
+  char label[128];
+} cancel_state;
+static void cancel_on_progress(const char* label, long done, long total, void* user) {
+  cancel_state* c = (cancel_state*)user;
+  (void)total;
+  if (!strstr(label, "simulate")) return;
+  if (c->flag) {
+    ++c->steps_after;
+  } else if (done >= 3) {
+    c->flag = 1;
+    c->set_at = done;
+    strncpy(c->label, label, sizeof c->label - 1);
+  }
+}
+
 /* ---- misuse of every function, and the box simulator ----------------------------------- */
 
 /* A simulation-only scene (a block of liquid, no robot): valid, but the scene simulator
@@ -385,6 +405,18 @@ static void test_against_cli(const char* scene_path, const char* ref) {
 
   /* --- simulation: the source held still at q_1, 20 steps, against `decant simulate` --- */
   CHECK(decant_simulator_create(ctx, scene, &sim) == DECANT_OK);
+  {
+    /* Poses that are not rigid transforms are refused and change nothing. */
+    const double sheared[16] = {1, 0.5, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    const double mirrored[16] = {-1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    double nan_pose[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    nan_pose[3] = NAN;
+    CHECK(decant_simulator_set_solid_pose(sim, 0, sheared) == DECANT_ERROR_INVALID_ARGUMENT);
+    CHECK(strstr(decant_last_error(ctx), "rigid") != NULL);
+    CHECK(decant_simulator_set_solid_pose(sim, 0, mirrored) == DECANT_ERROR_INVALID_ARGUMENT);
+    CHECK(decant_simulator_set_solid_pose(sim, 1, nan_pose) == DECANT_ERROR_INVALID_ARGUMENT);
+    CHECK(decant_simulator_set_solid_pose(sim, 3, sheared) == DECANT_ERROR_INVALID_ARGUMENT); /* 3 solids */
+  }
   CHECK(decant_simulator_particle_count(sim, &n) == DECANT_OK);
   CHECK(decant_simulator_solid_count(sim, &solids) == DECANT_OK && solids == 3); /* glass, tank, table */
   snprintf(path, sizeof path, "%s/still/frame_000000.txt", ref);
@@ -515,6 +547,32 @@ static void test_against_cli(const char* scene_path, const char* ref) {
     CHECK(decant_plan_record_json(plan, NULL) == DECANT_ERROR_NULL_ARGUMENT);
     CHECK(decant_plan_record_json(plan, &json) == DECANT_OK && strstr(json, "\"iterations\"") != NULL);
     decant_plan_destroy(plan);
+  }
+  /* --- cancellation from the progress callback: the pass stops within one step --- */
+  {
+    decant_plan_options o;
+    decant_plan* plan = NULL;
+    cancel_state c;
+    size_t count = 0, rows = 0, dofs = 0;
+    double dt = 0;
+    memset(&c, 0, sizeof c);
+    decant_plan_options_default(&o);
+    o.max_iterations = 0;
+    o.cancel = &c.flag;
+    o.progress = cancel_on_progress;
+    o.user = &c;
+    CHECK(decant_plan_run(ctx, scene, &o, &plan) == DECANT_ERROR_CANCELLED);
+    CHECK(c.set_at == 3);
+    /* The flag is read as soon as the callback returns: no further step runs. */
+    CHECK(c.steps_after == 0);
+    CHECK(strstr(decant_last_error(ctx), "cancelled") != NULL);
+    CHECK(plan != NULL);
+    if (plan) {
+      /* What was completed stays readable: iteration 1 (Q_C1), not yet simulated. */
+      CHECK(decant_plan_iteration_count(plan, &count) == DECANT_OK && count == 1);
+      CHECK(decant_plan_trajectory_size(plan, &rows, &dofs, &dt) == DECANT_OK && rows == 121 && dofs == 7);
+      decant_plan_destroy(plan);
+    }
   }
 done:
   decant_scene_destroy(scene);
