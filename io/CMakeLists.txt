@@ -20,3 +20,5 @@ target_link_libraries(decant_io
 target_sources(decant_io PRIVATE solve_record_io.cpp plan_record_io.cpp)
 # The planning problem of a scene (issue 6).
 target_sources(decant_io PRIVATE scene_to_problem.cpp scene_to_liquid.cpp)
+# Reliability (issue 10): a run's memory estimate, checked against a budget before it starts.
+target_sources(decant_io PRIVATE memory_budget.cpp)

@@ -130,6 +130,13 @@ LoadedMesh load_mesh(const fs::path& file, const Eigen::Vector3d& scale) {
   if (out.mesh.triangles.empty())
     fail(file.string(), ": the mesh has no faces (", out.mesh.vertices.size(),
          " vertices, 0 triangles); expected a triangle or polygon mesh");
+  // A NaN or infinite vertex would poison every level set and distance built from the mesh.
+  for (std::size_t i = 0; i < out.mesh.vertices.size(); ++i)
+    if (!out.mesh.vertices[i].allFinite())
+      fail(file.string(), ": vertex ", i + 1, " is (", out.mesh.vertices[i].transpose(),
+           "); expected finite coordinates");
+  if (!((scale.array() > 0).all() && scale.allFinite()))
+    fail(file.string(), ": scale (", scale.transpose(), "); expected three finite factors > 0");
   const std::size_t merged = kernels::weld_vertices(out.mesh);
   if (scale != Eigen::Vector3d::Ones()) out.mesh.scale(scale);
   out.defects = kernels::analyse_mesh(out.mesh);

@@ -197,6 +197,37 @@ struct Reader {
   }
 };
 
+// "at line L, column C, near `…`": where a parse error is, with the text around it, so
+// that the message names the field even when the JSON is not valid.
+std::string where_in_text(const std::string& text, std::size_t byte) {
+  const std::size_t at = std::min(byte > 0 ? byte - 1 : 0, text.size());
+  std::size_t line = 1, col = 1;
+  for (std::size_t i = 0; i < at; ++i) {
+    if (text[i] == '\n') {
+      ++line;
+      col = 1;
+    } else {
+      ++col;
+    }
+  }
+  const std::size_t b = at > 30 ? at - 30 : 0;
+  std::string near = text.substr(b, std::min<std::size_t>(50, text.size() - b));
+  for (char& c : near)
+    if (c == '\n' || c == '\r' || c == '\t') c = ' ';
+  return "at line " + std::to_string(line) + ", column " + std::to_string(col) + ", near `" + near + "`";
+}
+
+// The largest scene extent accepted (m): beyond it level sets sampled at the liquid's voxel
+// would overflow their int coordinates (and no pouring scene is a kilometre wide).
+constexpr double kMaxExtent = 1000.0;
+// At most this many rows N = T/Δt + 1: the trajectory, its energies and the optimizer's
+// L-BFGS history are O(N·D); 10^6 rows of 7 joints are already ~1 GB of L-BFGS memory.
+constexpr double kMaxSteps = 1e6;
+// Particle ids are 32-bit (engine/fluid_state.h).
+constexpr long kMaxParticles = 4'000'000'000L;
+// Container analysis voxels (dense bounding box): 100× the automatic choice's 4·10^6.
+constexpr double kMaxAnalysisVoxels = 4e8;
+
 const auto positive = [](double v) { return v > 0; };
 const auto non_negative = [](double v) { return v >= 0; };
 
@@ -247,8 +278,8 @@ std::optional<FillSpec> read_fill(Reader& r, const json& obj, const std::string&
     s.value = r.number(*f, p, "height", 0.0, positive, "a fill height > 0 (m, container frame)");
   } else if (f->contains("particles")) {
     s.kind = FillSpec::Kind::Particles;
-    s.value = static_cast<double>(r.integer(*f, p, "particles", 1, [](long v) { return v > 0; },
-                                            "a particle count > 0"));
+    s.value = static_cast<double>(r.integer(*f, p, "particles", 1, [](long v) { return v > 0 && v <= kMaxParticles; },
+                                            "a particle count 1..4e9 (particle ids are 32-bit)"));
   }
   return s;
 }
@@ -281,7 +312,10 @@ std::optional<ContainerSpec> read_container(Reader& r, const json& c, const std:
     auto m = r.path(c, p, "mesh", true, "a container mesh (.obj or .stl)");
     if (m) s.mesh = *m;
     else ok = false;
-    if (auto sc = r.vector(c, p, "scale", 3, "[sx, sy, sz]")) s.scale = *sc;
+    if (auto sc = r.vector(c, p, "scale", 3, "[sx, sy, sz], each > 0")) {
+      if ((sc->array() > 0).all() && (sc->array() <= kMaxExtent).all()) s.scale = *sc;
+      else r.add(p + "/scale", found(c["scale"]) + "; expected [sx, sy, sz], each in (0, 1000]");
+    }
   } else {
     const auto before = r.issues.size();
     s.generated = read_shape(r, c["generated"], p + "/generated");
@@ -311,6 +345,17 @@ void resolve_container(Reader& r, ContainerSpec& s, const std::string& p, bool a
     return;
   }
   if (!analyse) return;
+  if (s.voxel_size > 0) {
+    const Eigen::Vector3d e = s.surface.bounds().sizes();
+    const double voxels = (e.x() / s.voxel_size + 1) * (e.y() / s.voxel_size + 1) * (e.z() / s.voxel_size + 1);
+    if (!(voxels <= kMaxAnalysisVoxels)) {
+      r.add(p + "/voxel_size", "found " + std::to_string(s.voxel_size) + " m: the analysis would need " +
+                                   std::to_string(voxels) + " voxels over the container's " + std::to_string(e.x()) +
+                                   " x " + std::to_string(e.y()) + " x " + std::to_string(e.z()) +
+                                   " m; expected a voxel giving at most 4e8 (0: automatic)");
+      return;
+    }
+  }
   try {
     planner::ContainerAnalysisOptions o;
     o.voxel_size = s.voxel_size;
@@ -333,8 +378,8 @@ BoxSpec read_box(Reader& r, const json& b, const std::string& p, const std::stri
   r.known_fields(b, p, {"name", "size", "pose"});
   s.name = r.string(b, p, "name", false, "a name").value_or(def_name);
   if (auto sz = r.vector(b, p, "size", 3, "[x, y, z] full extents > 0 (m)")) {
-    if ((sz->array() > 0).all()) s.size = *sz;
-    else r.add(p + "/size", found(b["size"]) + "; expected [x, y, z] full extents > 0 (m)");
+    if ((sz->array() > 0).all() && (sz->array() <= kMaxExtent).all()) s.size = *sz;
+    else r.add(p + "/size", found(b["size"]) + "; expected [x, y, z] full extents in (0, 1000] m");
   } else if (!b.contains("size")) {
     r.add(p + "/size", "missing; expected [x, y, z] full extents > 0 (m)");
   }
@@ -479,8 +524,23 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw SceneError(r.file, {{"", std::string("not valid JSON (") + e.what() + "); expected a JSON object"}});
+  } catch (const json::exception& e) {
+    // parse_error knows the byte; a number overflow (out_of_range 406) only names the
+    // number ("number overflow parsing '1e999'"): find it in the text.
+    std::size_t byte = 0;
+    if (const auto* pe = dynamic_cast<const json::parse_error*>(&e)) {
+      byte = pe->byte;
+    } else {
+      const std::string w = e.what();
+      const auto a = w.find('\''), b = w.rfind('\'');
+      if (a != std::string::npos && b > a) {
+        const auto at = text.find(w.substr(a + 1, b - a - 1));
+        if (at != std::string::npos) byte = at + 1;
+      }
+    }
+    throw SceneError(r.file, {{"", "not valid JSON " + where_in_text(text, byte) + " (" + e.what() +
+                                       "); expected a JSON object (no NaN/Infinity, no trailing commas, "
+                                       "numbers within ±1.8e308)"}});
   }
   Scene sc;
   sc.file = fs::absolute(file);
@@ -511,7 +571,10 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
         r.known_fields(m, p, {"name", "mesh", "scale", "pose"});
         MeshSpec ms;
         ms.name = r.string(m, p, "name", false, "a name").value_or("mesh" + std::to_string(i));
-        if (auto sc2 = r.vector(m, p, "scale", 3, "[sx, sy, sz]")) ms.scale = *sc2;
+        if (auto sc2 = r.vector(m, p, "scale", 3, "[sx, sy, sz], each > 0")) {
+          if ((sc2->array() > 0).all() && (sc2->array() <= kMaxExtent).all()) ms.scale = *sc2;
+          else r.add(p + "/scale", found(m["scale"]) + "; expected [sx, sy, sz], each in (0, 1000]");
+        }
         ms.pose = r.pose(m, p, "pose");
         auto f = r.path(m, p, "mesh", true, "an obstacle mesh (.obj or .stl)");
         if (!f) return;
@@ -549,7 +612,8 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
       q.viscosity = r.number(*l, p, "viscosity", q.viscosity, non_negative, "a dynamic viscosity >= 0 (Pa·s)");
       q.density = r.number(*l, p, "density", q.density, positive, "a density > 0 (kg/m³)");
       q.particle_spacing = r.number(*l, p, "particle_spacing", 0.0, non_negative, "a spacing >= 0 (m; 0: automatic)");
-      q.particle_count = r.integer(*l, p, "particle_count", 0, [](long v) { return v >= 0; }, "an integer >= 0");
+      q.particle_count = r.integer(*l, p, "particle_count", 0, [](long v) { return v >= 0 && v <= kMaxParticles; },
+                                   "an integer 0..4e9 (particle ids are 32-bit)");
       if (q.particle_spacing > 0 && q.particle_count > 0)
         r.add(p, "both particle_spacing and particle_count; expected at most one of them");
       q.flip_ratio = r.number(*l, p, "flip_ratio", q.flip_ratio, [](double v) { return v >= 0 && v <= 1; },
@@ -579,6 +643,10 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
   }
   if (sc.time.dt > sc.time.duration)
     r.add("/time/dt", "found " + std::to_string(sc.time.dt) + "; expected Δt <= T = " + std::to_string(sc.time.duration));
+  if (sc.time.dt > 0 && sc.time.duration / sc.time.dt + 1 > kMaxSteps)
+    r.add("/time/dt", "found " + std::to_string(sc.time.dt) + " with T = " + std::to_string(sc.time.duration) +
+                          " s: " + std::to_string(sc.time.duration / sc.time.dt + 1) +
+                          " steps; expected at most 1e6 steps (N = T/Δt + 1)");
   if (sc.robot && sc.time.phase1 >= sc.time.duration)
     r.add("/time/phase1", "found " + std::to_string(sc.time.phase1) + "; expected T_P1 < T = " +
                               std::to_string(sc.time.duration));
@@ -591,11 +659,11 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
       auto& q = sc.planner;
       q.hint_weight_pass1 = r.number(*pl, p, "hint_weight_pass1", q.hint_weight_pass1, non_negative, "a weight w >= 0");
       q.hint_weight_pass2 = r.number(*pl, p, "hint_weight_pass2", q.hint_weight_pass2, non_negative, "a weight w >= 0");
-      q.window = static_cast<int>(r.integer(*pl, p, "window", q.window, [](long v) { return v >= 3; },
-                                            "a window K >= 3 steps (a parabola needs 3)"));
+      q.window = static_cast<int>(r.integer(*pl, p, "window", q.window, [](long v) { return v >= 3 && v <= 100000; },
+                                            "a window K of 3..100000 steps (a parabola needs 3)"));
       q.fit_epsilon = r.number(*pl, p, "fit_epsilon", q.fit_epsilon, positive, "an error threshold ε > 0 (m)");
       q.max_iterations = static_cast<int>(r.integer(*pl, p, "max_iterations", q.max_iterations,
-                                                    [](long v) { return v >= 0; }, "an integer >= 0"));
+                                                    [](long v) { return v >= 0 && v <= 1000; }, "an integer 0..1000"));
       q.stop_epsilon = r.number(*pl, p, "stop_epsilon", q.stop_epsilon, positive, "a stopping threshold > 0 (rad)");
       q.safety_margin = r.number(*pl, p, "safety_margin", q.safety_margin, non_negative, "a margin >= 0 (m)");
     }
@@ -609,8 +677,9 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
       if (auto d = r.string(*o, p, "directory", false, "an output folder (relative to the scene file)"))
         sc.outputs.directory = fs::path(*d).is_absolute() ? fs::path(*d) : (r.dir / *d).lexically_normal();
       sc.outputs.frames = r.boolean(*o, p, "frames", true);
-      sc.outputs.frame_every = static_cast<int>(r.integer(*o, p, "frame_every", 1, [](long v) { return v >= 1; },
-                                                          "an integer >= 1"));
+      sc.outputs.frame_every = static_cast<int>(r.integer(*o, p, "frame_every", 1,
+                                                          [](long v) { return v >= 1 && v <= 1000000000; },
+                                                          "an integer 1..1e9"));
       sc.outputs.trajectory = r.boolean(*o, p, "trajectory", true);
     }
   }

@@ -1,6 +1,7 @@
 // URDF -> RobotModel (see urdf_loader.h).
 #include "io/urdf_loader.h"
 
+#include <console_bridge/console.h>
 #include <spdlog/spdlog.h>
 #include <urdf_model/model.h>
 #include <urdf_parser/urdf_parser.h>
@@ -10,6 +11,7 @@
 #include <deque>
 #include <fstream>
 #include <map>
+#include <mutex>
 #include <sstream>
 
 #include "kernels/error.h"
@@ -34,6 +36,41 @@ Eigen::Isometry3d to_isometry(const urdf::Pose& p) {
 bool exists_file(const fs::path& p) {
   std::error_code ec;
   return fs::is_regular_file(p, ec);
+}
+
+bool finite(const urdf::Vector3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+bool finite(const urdf::Pose& p) {
+  return finite(p.position) && std::isfinite(p.rotation.x) && std::isfinite(p.rotation.y) &&
+         std::isfinite(p.rotation.z) && std::isfinite(p.rotation.w);
+}
+
+// urdfdom reports why a file is not a URDF only through console_bridge's process-wide
+// output handler (to stderr). While parsing, its errors are collected here instead so that
+// the Error names the reason (issue 10: "one clear error: file, field, expectation").
+// console_bridge's handler is global: parses are serialized by a mutex.
+class CaptureErrors : public console_bridge::OutputHandler {
+ public:
+  void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_ERROR) errors += (errors.empty() ? "" : "; ") + text;
+  }
+  std::string errors;
+};
+
+urdf::ModelInterfaceSharedPtr parse_urdf_text(const std::string& xml, std::string& errors) {
+  static std::mutex m;
+  std::lock_guard lock(m);
+  CaptureErrors capture;
+  console_bridge::useOutputHandler(&capture);
+  urdf::ModelInterfaceSharedPtr model;
+  try {
+    model = urdf::parseURDF(xml);
+  } catch (...) {
+    console_bridge::restorePreviousOutputHandler();
+    throw;
+  }
+  console_bridge::restorePreviousOutputHandler();
+  errors = capture.errors;
+  return model;
 }
 
 }  // namespace
@@ -76,12 +113,15 @@ planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
   ss << in.rdbuf();
   if (!in && !in.eof()) fail(file.string(), ": cannot read the URDF file");
   urdf::ModelInterfaceSharedPtr urdf;
+  std::string errors;
   try {
-    urdf = urdf::parseURDF(ss.str());
+    urdf = parse_urdf_text(ss.str(), errors);
   } catch (const std::exception& e) {
-    fail(file.string(), ": not a valid URDF (urdfdom: ", e.what(), ")");
+    fail(file.string(), ": not a valid URDF (urdfdom: ", e.what(), "); expected a <robot> with <link> and <joint> elements");
   }
-  if (!urdf) fail(file.string(), ": not a valid URDF (urdfdom could not parse it; its log above says why)");
+  if (!urdf)
+    fail(file.string(), ": not a valid URDF (urdfdom: ", errors.empty() ? "no reason given" : errors,
+         "); expected well-formed XML: one <robot name=...> with <link>s and <joint>s forming a tree");
   const fs::path dir = fs::absolute(file).parent_path();
 
   auto warn = [&](const std::string& msg) {
@@ -104,29 +144,43 @@ planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
     for (const urdf::CollisionSharedPtr& c : l->collision_array) {
       if (!c || !c->geometry) continue;
       CollisionShape s;
+      if (!finite(c->origin))
+        fail(file.string(), ": link '", l->name, "': <collision><origin>: not finite; expected finite xyz and rpy");
       s.origin = to_isometry(c->origin);
       switch (c->geometry->type) {
         case urdf::Geometry::SPHERE: {
           s.kind = CollisionShape::Kind::Sphere;
           s.size = {std::static_pointer_cast<urdf::Sphere>(c->geometry)->radius, 0, 0};
+          if (!(s.size.x() > 0) || !std::isfinite(s.size.x()))
+            fail(file.string(), ": link '", l->name, "': <collision><sphere radius>: found ", s.size.x(),
+                 "; expected a finite radius > 0 (m)");
           break;
         }
         case urdf::Geometry::BOX: {
           auto b = std::static_pointer_cast<urdf::Box>(c->geometry);
           s.kind = CollisionShape::Kind::Box;
           s.size = {b->dim.x, b->dim.y, b->dim.z};
+          if (!((s.size.array() > 0).all() && s.size.allFinite()))
+            fail(file.string(), ": link '", l->name, "': <collision><box size>: found (", s.size.transpose(),
+                 "); expected three finite sizes > 0 (m)");
           break;
         }
         case urdf::Geometry::CYLINDER: {
           auto cy = std::static_pointer_cast<urdf::Cylinder>(c->geometry);
           s.kind = CollisionShape::Kind::Cylinder;
           s.size = {cy->radius, cy->length, 0};
+          if (!(cy->radius > 0 && cy->length > 0 && std::isfinite(cy->radius) && std::isfinite(cy->length)))
+            fail(file.string(), ": link '", l->name, "': <collision><cylinder>: found radius ", cy->radius,
+                 ", length ", cy->length, "; expected a finite radius and length > 0 (m)");
           break;
         }
         case urdf::Geometry::MESH: {
           auto m = std::static_pointer_cast<urdf::Mesh>(c->geometry);
           s.kind = CollisionShape::Kind::Mesh;
           s.size = {m->scale.x, m->scale.y, m->scale.z};
+          if (!((s.size.array() > 0).all() && s.size.allFinite()))
+            fail(file.string(), ": link '", l->name, "': <collision><mesh scale>: found (", s.size.transpose(),
+                 "); expected three finite factors > 0");
           auto resolved = resolve_mesh_uri(m->filename, dir, options.package_paths);
           if (!resolved)
             fail(file.string(), ": link '", l->name, "': collision mesh '", m->filename,
@@ -163,6 +217,8 @@ planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
       planner::Joint j;
       j.name = uj->name;
       j.parent_link = link_of.at(l->name);
+      if (!finite(uj->parent_to_joint_origin_transform))
+        fail(file.string(), ": joint '", uj->name, "': <origin>: not finite; expected finite xyz and rpy");
       j.origin = to_isometry(uj->parent_to_joint_origin_transform);
       switch (uj->type) {
         case urdf::Joint::REVOLUTE: j.type = JointType::Revolute; break;
@@ -176,9 +232,9 @@ planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
       }
       if (j.type != JointType::Fixed) {
         Eigen::Vector3d a(uj->axis.x, uj->axis.y, uj->axis.z);
-        if (!(a.norm() > 1e-12))
-          fail(file.string(), ": joint '", uj->name, "': axis (", a.transpose(),
-               ") has zero length; expected a direction");
+        if (!(a.norm() > 1e-12) || !a.allFinite())
+          fail(file.string(), ": joint '", uj->name, "': <axis xyz>: found (", a.transpose(),
+               "); expected a finite direction of non-zero length");
         j.axis = a.normalized();
       }
       if (uj->limits) {
@@ -186,9 +242,12 @@ planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
           j.lower = uj->limits->lower;
           j.upper = uj->limits->upper;
           if (!(j.lower <= j.upper))
-            fail(file.string(), ": joint '", uj->name, "': lower limit ", j.lower,
-                 " is above the upper limit ", j.upper);
+            fail(file.string(), ": joint '", uj->name, "': <limit>: lower ", j.lower, ", upper ", j.upper,
+                 "; expected lower <= upper (both numbers)");
         }
+        if (std::isnan(uj->limits->velocity) || uj->limits->velocity < 0)
+          fail(file.string(), ": joint '", uj->name, "': <limit velocity>: found ", uj->limits->velocity,
+               "; expected a velocity >= 0 (0: no limit)");
         if (uj->limits->velocity > 0) j.velocity = uj->limits->velocity;
       }
       if (j.type == JointType::Revolute || j.type == JointType::Prismatic)

@@ -130,6 +130,8 @@ void add_plan_command(Cli& cli) {
                   "Refinement iterations at most (default: the scene's /planner/max_iterations)")
       ->check(CLI::Range(0, 1000));
   sub->add_flag("!--no-frames", full->frames, "Do not write the VDB frames of each pass");
+  sub->add_option("--memory-budget", full->memory_budget,
+                  "Refuse a scene whose estimated memory exceeds this (8G, 500M, 40%; default: 50% of RAM)");
   sub->add_option("--parameterization", o->parameterization,
                   "Optimizer variables: increments (default) or positions")
       ->check(CLI::IsMember({"increments", "positions"}));

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "io/atomic_file.h"
+#include "io/memory_budget.h"
 #include "io/plan_record_io.h"
 #include "io/plot.h"
 #include "io/render.h"
@@ -92,9 +93,25 @@ void write_plots(const fs::path& dir, const planner::PlanResult& r) {
   if (!energies.series.empty()) io::write_plot_png(dir / "energies.png", energies);
 }
 
+// Temporaries of atomic writes (io/atomic_file.h: NAME.tmp.PID) that a killed run left in
+// `dir` or its frame folders: never a result, removed before a resumed run writes again.
+void remove_stale_temporaries(const fs::path& dir) {
+  std::error_code ec;
+  std::vector<fs::path> stale;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec))
+    if (it->is_regular_file(ec) && it->path().filename().string().find(".tmp.") != std::string::npos)
+      stale.push_back(it->path());
+  for (const fs::path& p : stale) {
+    spdlog::info("plan --resume: removing {} (left by an interrupted write)", p.string());
+    fs::remove(p, ec);
+  }
+}
+
 }  // namespace
 
-int run_full_plan(const FullPlanOptions& o) {
+int run_full_plan(const FullPlanOptions& options) {
+  FullPlanOptions o = options;
   const fs::path dir(o.out);
   std::vector<nlohmann::json> resumed_json;
   std::vector<planner::LoopIteration> resumed;
@@ -109,13 +126,26 @@ int run_full_plan(const FullPlanOptions& o) {
       fail("plan --resume: ", (dir / "plan.json").string(), " is not valid JSON: ", e.what());
     }
     if (scene_file.empty()) scene_file = j.value("scene", std::string());
-    for (const auto& e : j.at("iterations")) {
-      planner::LoopIteration it = io::iteration_from_json(e);
-      const fs::path csv = dir / ("trajectory_k" + two_digits(it.k) + ".csv");
-      if (!fs::exists(csv)) break;  // record without its trajectory: redo from there
-      it.trajectory = io::read_trajectory_csv(csv);
-      resumed.push_back(std::move(it));
-      resumed_json.push_back(e);
+    // The options of the interrupted run, unless given again: an uninterrupted run's
+    // result needs the same iteration count (and frames) as the run that was stopped.
+    if (const auto opt = j.find("options"); opt != j.end() && opt->is_object()) {
+      if (o.max_iterations < 0 && opt->contains("max_iterations") && (*opt)["max_iterations"].is_number_integer())
+        o.max_iterations = (*opt)["max_iterations"].get<int>();
+      if (opt->contains("frames") && (*opt)["frames"].is_boolean()) o.frames = o.frames && (*opt)["frames"].get<bool>();
+    }
+    remove_stale_temporaries(dir);
+    try {
+      for (const auto& e : j.at("iterations")) {
+        planner::LoopIteration it = io::iteration_from_json(e);
+        const fs::path csv = dir / ("trajectory_k" + two_digits(it.k) + ".csv");
+        if (!fs::exists(csv)) break;  // record without its trajectory: redo from there
+        it.trajectory = io::read_trajectory_csv(csv);
+        resumed.push_back(std::move(it));
+        resumed_json.push_back(e);
+      }
+    } catch (const nlohmann::json::exception& e) {
+      fail("plan --resume: ", (dir / "plan.json").string(), ": /iterations: ", e.what(),
+           "; expected the record of decant plan (schema decant.plan/1)");
     }
     if (resumed.size() < 2) {
       spdlog::warn("plan --resume: fewer than two completed iterations in {}; starting over", dir.string());
@@ -125,6 +155,17 @@ int run_full_plan(const FullPlanOptions& o) {
   }
   if (scene_file.empty()) fail("plan: no scene file given");
   const io::Scene scene = io::load_scene(scene_file);
+  {
+    // Refuse up front what would not fit in memory (issue 10), before anything is seeded.
+    const double budget = o.memory_budget.empty() ? io::default_memory_budget_bytes()
+                                                  : io::parse_memory_budget(o.memory_budget, "--memory-budget");
+    const io::MemoryEstimate estimate = io::estimate_memory(scene, /*with_analysis=*/true);
+    io::check_memory_budget(scene, estimate, budget,
+                            o.memory_budget.empty() ? "half of this machine's " +
+                                                          io::format_bytes(io::available_memory_bytes())
+                                                    : "--memory-budget " + o.memory_budget);
+    spdlog::info("plan: memory estimate {} (budget {})", estimate.describe(), io::format_bytes(budget));
+  }
   planner::PouringProblem problem = io::scene_to_problem(scene);
   const planner::LiquidSetup liquid = io::scene_to_liquid(scene);
   if (!resumed.empty() && resumed.back().trajectory.steps() != problem.steps())
@@ -281,6 +322,7 @@ int run_full_plan(const FullPlanOptions& o) {
     for (std::size_t i = 0; i < resumed_json.size() && i < j["iterations"].size(); ++i)
       j["iterations"][i] = resumed_json[i];  // keep the full records of resumed iterations
     j["scene"] = fs::absolute(scene.file).string();
+    j["options"] = {{"max_iterations", lo.max_iterations}, {"frames", o.frames}};
     io::write_text_atomically(dir / "plan.json", j.dump(1) + "\n");
   };
   partial.iterations = resumed;

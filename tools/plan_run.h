@@ -26,6 +26,7 @@ struct FullPlanOptions {
   int max_iterations = -1;      // refinement iterations; < 0: the scene's
   bool frames = true;           // write VDB frames (also needs outputs.frames in the scene)
   bool quiet = false;
+  std::string memory_budget;    // --memory-budget: "8G", "40%", …; empty: half the memory (io/memory_budget.h)
 };
 
 // Returns the process exit code: 0 feasible, 1 infeasible or failed, 130 interrupted.

@@ -13,3 +13,5 @@ decant_add_test_executable(decant_io_tests
 target_link_libraries(decant_io_tests PRIVATE urdfdom::urdfdom_model)
 # Trajectory optimization (issue 6): scene tests of the two-pass initialization.
 target_sources(decant_io_tests PRIVATE scene_to_problem_test.cpp)
+# Reliability (issue 10): one case per bad-input defect, the memory budget.
+target_sources(decant_io_tests PRIVATE bad_input_test.cpp)
