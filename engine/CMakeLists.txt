@@ -5,6 +5,7 @@ add_library(decant_engine
   ${CMAKE_CURRENT_BINARY_DIR}/version.cpp
   scenes.cpp
   simulator.cpp
+  faults.cpp        # numerical fault counters (issue 10)
   viscosity.cpp
 )
 target_include_directories(decant_engine PUBLIC ${PROJECT_SOURCE_DIR})

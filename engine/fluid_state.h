@@ -40,6 +40,12 @@ struct StepStats {
   double max_speed = 0;             // m/s, particles, at the start of the last substep
   std::array<double, kNodeCount> node_seconds{};  // wall time per node, summed over substeps
   double seconds = 0;               // wall time of the whole step
+  // --- numerical faults (issue 10; engine/faults.h says which stop the pass) ------------
+  std::size_t non_finite = 0;          // NaN/Inf values a kernel wrote (the step then fails)
+  int pressure_unconverged = 0;        // kPressure: substeps whose solve ended above tolerance
+  std::size_t cfl_overruns = 0;        // kAdvect: particles that moved > cfl voxels in a substep
+  double max_cfl = 0;                  // kAdvect: largest displacement in voxels, max over substeps
+  std::size_t escaped_particles = 0;   // kPushOut: particles outside the domain after the step
 };
 
 struct FluidState {

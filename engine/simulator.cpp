@@ -12,6 +12,7 @@
 #include <cmath>
 #include <mutex>
 
+#include "engine/faults.h"
 #include "engine/viscosity.h"
 #include "kernels/error.h"
 #include "kernels/finite.h"
@@ -112,6 +113,7 @@ struct Simulator::Graph {
   kernels::SolidSet solids;        // at the end of the substep: push-out
   kernels::SolidSet solids_begin;  // at its start, where the particles are: the pressure's solids
   StepStats* stats = nullptr;
+  std::array<bool, 3> warned{};  // a fault kind already reported in this pass (faults.h)
 };
 
 namespace {
@@ -119,9 +121,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 template <class T>
-void check_finite(std::span<const T> v, const char* what, Node node, const StepStats& st, int substep,
+void check_finite(std::span<const T> v, const char* what, Node node, StepStats& st, int substep,
                   bool threaded) {
   const std::size_t bad = kernels::count_non_finite(v, threaded);
+  st.non_finite += bad;
   if (bad > 0)
     fail("liquid simulation: step ", st.step, " substep ", substep + 1, ", kernel '", node_name(node), "': ", bad,
          " non-finite value(s) in ", what);
@@ -236,6 +239,7 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     st.liquid_cells = std::max(st.liquid_cells, r.unknowns);
     st.multigrid_levels = std::max(st.multigrid_levels, r.levels);
     faces_finite(S.u, "face velocities", Node::kPressure);
+    check_pressure_solve(r, m.pressure_tolerance, m.pressure_max_iterations, graph_->substep, st);
     if (r.unknowns > 0 && !(r.residual <= m.pressure_tolerance))
       spdlog::debug("pressure: step {} substep {}: residual {:.3g} after {} iterations (tolerance {:.1e})", st.step,
                     graph_->substep + 1, r.residual, r.iterations, m.pressure_tolerance);
@@ -249,16 +253,18 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     check_finite(floats(S.velocity), "particle velocities", Node::kGridToParticles, *graph_->stats, graph_->substep,
                  thr);
   });
-  auto* advect = make(Node::kAdvect, [this, &S, h, thr] {
+  auto* advect = make(Node::kAdvect, [this, &S, &m, h, thr] {
     S.previous_position = S.position;
     kernels::advect_rk2(S.topology, h, S.u, S.u_old, graph_->dt, S.bins, S.grid_velocity, S.position, thr);
     check_finite(floats(S.position), "particle positions", Node::kAdvect, *graph_->stats, graph_->substep, thr);
+    count_cfl_overruns(S.position, S.previous_position, h, m.cfl, *graph_->stats, thr);
   });
   auto* push = make(Node::kPushOut, [this, &S, &m, h, thr] {
     graph_->stats->stuck_particles +=
         kernels::push_out_of_solids(graph_->solids, m.push_out_margin * h, S.position, S.velocity, thr,
                                     S.previous_position, 0.25 * h);
     check_finite(floats(S.position), "particle positions", Node::kPushOut, *graph_->stats, graph_->substep, thr);
+    count_escaped(S.position, m.domain, h, *graph_->stats, thr);
   });
 
   flow::make_edge(*topology, *fractions);
@@ -350,7 +356,12 @@ void Simulator::run_substep(double dt, double s_begin, double s_end, const std::
     G.solids_begin.solids.push_back(kernels::SolidInstance::make(*model_->solids[k].level_set, motions[k], s_begin));
   }
   G.nodes.front()->try_put(flow::continue_msg());
-  G.steps.wait_for_all();  // rethrows a node's exception
+  try {
+    G.steps.wait_for_all();  // rethrows a node's exception
+  } catch (...) {
+    state_.stats = *G.stats;  // the failed step's counts (faults.h) stay readable
+    throw;
+  }
   G.stats->active_voxels = std::max(G.stats->active_voxels, state_.topology.active_voxels());
 }
 
@@ -395,7 +406,7 @@ const StepStats& Simulator::step() {
     const double limit = (vmax > 0 || g > 0) ? 2 * d / (vmax + std::sqrt(vmax * vmax + 4 * g * d)) : T;
     double dt = T - t;
     if (limit < dt) dt = (t + 2 * limit >= T) ? 0.5 * (T - t) : limit;
-    DECANT_CHECK(st.substeps < m.max_substeps, "liquid simulation: step ", st.step, " needs more than ",
+    DECANT_CHECK(st.substeps < m.max_substeps, "liquid simulation: step ", st.step, ", kernel 'advect' (CFL split): needs more than ",
                  m.max_substeps, " substeps (max particle speed ", vmax, " m/s at CFL ", m.cfl, ")");
     G.substep = st.substeps;
     run_substep(dt, t / T, (t + dt) / T, motions);
@@ -412,6 +423,20 @@ const StepStats& Simulator::step() {
   st.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   state_.stats = st;
   G.stats = &state_.stats;
+  // Faults that do not stop the pass: reported on their first occurrence, counted always.
+  auto report = [&](std::size_t kind, bool happened, const std::string& what) {
+    if (!happened || G.warned[kind]) return;
+    G.warned[kind] = true;
+    spdlog::warn("liquid simulation: step {}: {} (reported once; StepStats counts every step)", st.step, what);
+  };
+  report(0, st.pressure_unconverged > 0,
+         fmt::format("kernel 'pressure': {} substep(s) ended above the tolerance {:.1e} (residual {:.3g})",
+                     st.pressure_unconverged, m.pressure_tolerance, st.pressure_residual));
+  report(1, st.cfl_overruns > 0,
+         fmt::format("kernel 'advect': {} particle(s) moved more than {} voxels in a substep (up to {:.2f})",
+                     st.cfl_overruns, m.cfl, st.max_cfl));
+  report(2, st.escaped_particles > 0,
+         fmt::format("kernel 'push out': {} particle(s) outside the domain walls", st.escaped_particles));
   G.frame->try_put(flow::continue_msg());
   G.steps.wait_for_all();
   state_.history.push_back(state_.stats);

@@ -5,3 +5,5 @@ decant_add_test_executable(decant_engine_tests
     moving_solids_test.cpp
     viscosity_test.cpp
   LIBS decant_engine)
+# Numerical faults counted and reported (issue 10).
+target_sources(decant_engine_tests PRIVATE faults_test.cpp)
