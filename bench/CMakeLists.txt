@@ -15,3 +15,6 @@ target_link_libraries(decant_viscosity_bench PRIVATE decant_engine benchmark::be
 # The streamline analysis of a pass: time per frame and bytes held per particle (issue 7).
 add_executable(decant_streamline_bench streamline_bench.cpp)
 target_link_libraries(decant_streamline_bench PRIVATE decant_planner benchmark::benchmark decant_warnings)
+# One pass of a pouring scene, step by step (Table 2's step and pass figures; leaks).
+add_executable(decant_pour_bench pour_bench.cpp)
+target_link_libraries(decant_pour_bench PRIVATE decant_io decant_planner TBB::tbb decant_warnings)

@@ -26,6 +26,17 @@ engine::SolidModel solid(std::string name, openvdb::FloatGrid::ConstPtr grid, co
   return s;
 }
 
+// A container as the liquid grid sees it: walls grown outward so that none is thinner
+// than the grid can hold (planner::simulation_solid says why).
+engine::SolidModel container_solid(std::string name, const planner::ContainerGeometry& g,
+                                   const Eigen::Isometry3d& pose, double h, const LiquidOptions& options) {
+  engine::SolidModel s;
+  s.name = std::move(name);
+  s.level_set = planner::simulation_solid(g, h, options.wall_growth * h);
+  s.poses = {to_pose(pose)};
+  return s;
+}
+
 // An upper bound of how far the grasped container reaches from the robot base: the sum of
 // the joint offsets along the chain, the grasp offset and the container's size.
 double robot_reach(const RobotSpec& r, const ContainerSpec& source) {
@@ -80,10 +91,10 @@ planner::LiquidSetup scene_to_liquid(const Scene& scene, const LiquidOptions& op
   model->gravity = scene.gravity;
 
   // Solids: source (moved by the planner), target, obstacles.
-  model->solids.push_back(solid(scene.source->name.empty() ? "source" : scene.source->name, src.solid,
-                                Eigen::Isometry3d::Identity()));
-  model->solids.push_back(solid(scene.target->name.empty() ? "target" : scene.target->name, tgt.solid,
-                                scene.target->pose));
+  model->solids.push_back(container_solid(scene.source->name.empty() ? "source" : scene.source->name, src,
+                                          Eigen::Isometry3d::Identity(), h, options));
+  model->solids.push_back(container_solid(scene.target->name.empty() ? "target" : scene.target->name, tgt,
+                                          scene.target->pose, h, options));
   Eigen::AlignedBox3d reachable = scene.static_obstacles_world().bounds();
   for (const BoxSpec& b : scene.boxes) {
     const Eigen::Vector3d half = 0.5 * b.size, pad = Eigen::Vector3d::Constant(3 * h);
@@ -102,7 +113,7 @@ planner::LiquidSetup scene_to_liquid(const Scene& scene, const LiquidOptions& op
   }
   for (const ContainerSpec& c : scene.containers) {
     if (!c.geometry) fail(where, ": container '", c.name, "' was not analysed");
-    model->solids.push_back(solid(c.name, c.geometry->solid, c.pose));
+    model->solids.push_back(container_solid(c.name, *c.geometry, c.pose, h, options));
   }
 
   // Domain: walls around what the liquid can reach, a floor below the lowest obstacle.

@@ -4,7 +4,8 @@
 //
 //   voxel h      <- 2 × liquid.particle_spacing (8 particles per voxel, 2×2×2); with a
 //                   particle count instead, the spacing is (fill volume / count)^(1/3)
-//   solids       <- [0] the source container (its poses follow T_Od(q_i) in a pass),
+//   solids       <- (containers: walls grown outward by LiquidOptions::wall_growth voxels)
+//                   [0] the source container (its poses follow T_Od(q_i) in a pass),
 //                   [1] the target at its pose, then the obstacle boxes, meshes and other
 //                   containers, each a level set in its own frame
 //   particles    <- seeded in the source cavity (container frame) up to the fill height,
@@ -22,6 +23,9 @@ namespace decant::io {
 
 struct LiquidOptions {
   double voxel_size = 0.0;  // m; 0: from the scene (2 × particle spacing)
+  // Containers' walls are grown outward by this many voxels for the simulation
+  // (planner::simulation_solid): a wall thinner than a voxel leaks.
+  double wall_growth = 1.5;
 };
 
 // Throws decant::Error naming the scene file if it has no robot, no source with a fill,

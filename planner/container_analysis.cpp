@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "kernels/error.h"
+#include "kernels/level_set_vdb.h"
 #include "kernels/mesh_level_set.h"
 
 namespace decant::planner {
@@ -284,6 +285,37 @@ openvdb::FloatGrid::Ptr fill_region(const ContainerGeometry& g, double z) {
     else if (v < 0) acc.setValueOff(c, -w);
   }
   return out;
+}
+
+std::shared_ptr<const kernels::LevelSet> simulation_solid(const ContainerGeometry& g, double voxel,
+                                                          double thickness) {
+  if (!(voxel > 0) || !(thickness >= 0)) fail("simulation_solid: voxel ", voxel, " and thickness ", thickness, "; expected > 0 and >= 0");
+  const double dx = g.voxel_size;
+  // Distances are needed `thickness` out from the surface plus the sampled level set's band.
+  const double band = thickness + 4.0 * voxel;
+  auto solid = kernels::level_set_from_grid(g.solid);
+  auto cavity = kernels::level_set_from_grid(g.cavity);
+  auto distance = kernels::level_set_from_grid(kernels::mesh_to_unsigned_distance(g.mesh, dx, band));
+  kernels::LevelSet::Sampler s_solid(*solid), s_cavity(*cavity), s_distance(*distance);
+  // The opening's column: the cavity's cross-section two analysis voxels below the rim
+  // plane (inside the neck, below the rim plane's cap), extruded upward.
+  const double z_cut = g.rim_height - 2.0 * dx;
+  auto phi = [&](const Eigen::Vector3d& x) {
+    // Beyond its narrow band the solid's grid holds its background: far from the walls.
+    double phi_solid = s_solid.value(x);
+    if (phi_solid >= 0.999 * solid->background()) phi_solid = 1e30;
+    if (thickness == 0) return phi_solid;
+    // Outside the material the distance to the walls is d — the true distance in the
+    // cavity and the opening's column, where nothing grows; elsewhere the walls are
+    // `thickness` nearer, and never above the rim plane.
+    const double d = s_distance.value(x);
+    const double phi_cavity = s_cavity.value(x);
+    const double phi_column = x.z() > z_cut ? s_cavity.value(Eigen::Vector3d(x.x(), x.y(), z_cut)) : 1e30;
+    if (std::min(phi_cavity, phi_column) < 0) return std::min(phi_solid, d);
+    return std::min(phi_solid, std::max(d - thickness, x.z() - g.rim_height));
+  };
+  const Eigen::Vector3d pad = Eigen::Vector3d::Constant(thickness + 2.0 * voxel);
+  return kernels::LevelSet::from_function(phi, g.bounds.min() - pad, g.bounds.max() + pad, voxel);
 }
 
 }  // namespace decant::planner

@@ -27,6 +27,7 @@
 
 #include <string>
 
+#include "kernels/level_set.h"
 #include "kernels/triangle_mesh.h"
 
 namespace decant::planner {
@@ -65,5 +66,18 @@ double fill_height(const ContainerGeometry& g, double fraction);
 double cavity_volume_below(const ContainerGeometry& g, double z);
 // Level set of the cavity below height z: max(cavity, z' − z). The liquid's initial region.
 openvdb::FloatGrid::Ptr fill_region(const ContainerGeometry& g, double z);
+
+// The container's solid as the liquid simulation sees it, sampled at the liquid grid's
+// voxel size `voxel`: the walls grown by `thickness` on their outer side only — never into
+// the cavity, the column above the opening, or above the rim plane — and the real walls
+// kept as they are:
+//   φ_sim = min(φ_solid, max(d − thickness, −φ_open, z − z_rim)),
+// d the unsigned distance to the surface, φ_open the cavity extruded up through the
+// opening. Why: Batty's face fractions (kernels/solids.h) sample the solid at the grid's
+// nodes, and a wall thinner than a voxel (a 2 mm glass wall on a 4–10 mm liquid grid) falls
+// between two nodes and leaks. Growing it outward keeps the cavity, the opening and the
+// rim where the container puts them. Throws decant::Error if voxel or thickness is < 0.
+std::shared_ptr<const kernels::LevelSet> simulation_solid(const ContainerGeometry& g, double voxel,
+                                                          double thickness);
 
 }  // namespace decant::planner

@@ -5,8 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <iostream>
+#include <vector>
 
 #include "kernels/error.h"
 #include "planner/container_shapes.h"
@@ -133,5 +135,58 @@ TEST(ContainerAnalysis, ClosedContainerHasNoOpening) {
     const std::string msg = e.what();
     EXPECT_NE(msg.find("closed_box"), std::string::npos) << msg;
     EXPECT_NE(msg.find("no opening"), std::string::npos) << msg;
+  }
+}
+
+// The liquid grid's view of a 2 mm-walled bottle at voxel h = 1 cm: walls grown outward by
+// 1.5 h. Checked at points whose answer the geometry fixes (the axis, the body's wall, the
+// neck, above the rim) with a margin of one voxel h for the trilinear sampling at h; and as
+// the engine sees it: the grid's nodes (Batty's fractions sample the solid there), at
+// several offsets of the lattice against the bottle, hold the liquid — a 6-connected flood
+// through open nodes from the body's centre never gets out below the neck.
+TEST(ContainerAnalysis, SimulationSolidGrowsThinWallsOutwardOnly) {
+  const auto p = default_shape("bottle");
+  ContainerAnalysisOptions opt;
+  opt.voxel_size = 0.0015;
+  const auto g = analyse_container(make_container(p), opt);
+  const double h = 0.01, grow = 1.5 * h;
+  const auto sim = simulation_solid(g, h, grow);
+  kernels::LevelSet::Sampler s(*sim);
+  const double z_mid = 0.09, r_out = p.radius;
+  // The cavity and the bore stay open, up through the rim.
+  EXPECT_GT(s.value({0, 0, z_mid}), r_out - p.wall - h);
+  for (double z = 0.2; z <= g.rim_height + 0.02; z += 0.005) EXPECT_GT(s.value({0, 0, z}), 0.0) << "bore at z " << z;
+  EXPECT_GT(s.value({r_out - p.wall - h, 0, z_mid}), 0.0);
+  // The body's wall is solid from its outer face to r_out + grow (less a voxel).
+  for (double r = r_out; r <= r_out + grow - h; r += 0.002) EXPECT_LT(s.value({r, 0, z_mid}), 0.0) << "r " << r;
+  EXPECT_GT(s.value({r_out + grow + h, 0, z_mid}), 0.0);
+  // The neck is grown, but nothing grows above the rim plane.
+  const double r_neck_out = p.neck_radius + p.wall;
+  EXPECT_LT(s.value({r_neck_out + 0.5 * grow, 0, g.rim_height - 0.03}), 0.0);
+  EXPECT_GT(s.value({r_neck_out + 0.5 * grow, 0, g.rim_height + h}), 0.0);
+  EXPECT_THROW(simulation_solid(g, 0.0, grow), Error);
+
+  for (const double offset : {0.0, 0.27, 0.5, 0.81}) {
+    const double o = offset * h;
+    const int n = 16, nz = 34;  // nodes i*h + o for i in [-n/2, n/2), z in [-2h, 32h)
+    auto node = [&](int i, int j, int k) { return Eigen::Vector3d((i - n / 2) * h + o, (j - n / 2) * h + o, (k - 2) * h + o); };
+    auto open = [&](int i, int j, int k) { return s.value(node(i, j, k)) >= 0; };
+    std::vector<char> seen(n * n * nz, 0);
+    std::vector<std::array<int, 3>> stack{{n / 2, n / 2, static_cast<int>((z_mid - o) / h) + 2}};
+    ASSERT_TRUE(open(stack[0][0], stack[0][1], stack[0][2]));
+    bool escaped = false;
+    while (!stack.empty() && !escaped) {
+      const auto [i, j, k] = stack.back();
+      stack.pop_back();
+      if (i < 0 || j < 0 || k < 0 || i >= n || j >= n || k >= nz) { escaped = true; break; }
+      char& v = seen[(i * n + j) * nz + k];
+      if (v || !open(i, j, k) || node(i, j, k).z() > g.rim_height - p.neck_length) continue;  // stop below the neck
+      v = 1;
+      const Eigen::Vector3d x = node(i, j, k);
+      if (std::hypot(x.x(), x.y()) > r_out + 0.5 * h || x.z() < 0) escaped = true;
+      for (auto d : {std::array<int, 3>{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}})
+        stack.push_back({i + d[0], j + d[1], k + d[2]});
+    }
+    EXPECT_FALSE(escaped) << "lattice offset " << offset << " h: the liquid gets through the wall";
   }
 }

@@ -1,0 +1,134 @@
+// One simulation pass of a pouring scene, step by step: the paper's Table 2 "one
+// simulation step" and "one pass" figures, and where the liquid is as the pass goes (the
+// first thing to look at when a container leaks or a pour misses).
+//
+//   build/bench/decant_pour_bench SCENE [--trajectory CSV] [--steps N] [--every K]
+//                                 [--spacing M] [--threads T] [--where]
+//
+// Without --trajectory the two-pass initialization runs first and its Q_C2 is simulated.
+// Every K steps one line: step, time, the container's tilt, particles in the source cavity / target cavity /
+// elsewhere, substeps, active voxels, pressure unknowns and iterations, max speed, and the
+// step's wall time. At the end: median and mean ms per step and the pass's wall time.
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <cmath>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "io/scene.h"
+#include "io/scene_to_liquid.h"
+#include "io/scene_to_problem.h"
+#include "io/trajectory_io.h"
+#include "kernels/level_set.h"
+#include "planner/initialization.h"
+#include "planner/planning_loop.h"
+
+using namespace decant;
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: %s SCENE [--trajectory CSV] [--steps N] [--every K] [--spacing M] [--threads T] [--where]\n",
+                 argv[0]);
+    return 2;
+  }
+  std::string scene_file = argv[1], trajectory;
+  int steps = -1, every = 50, threads = 2;
+  double spacing = 0;
+  bool where = false;
+  for (int i = 2; i < argc; i += 2) {
+    const std::string a = argv[i];
+    if (a == "--where") {
+      where = true;
+      --i;
+      continue;
+    }
+    if (i + 1 >= argc) {
+      std::fprintf(stderr, "%s needs a value\n", a.c_str());
+      return 2;
+    }
+    if (a == "--trajectory") trajectory = argv[i + 1];
+    else if (a == "--steps") steps = std::atoi(argv[i + 1]);
+    else if (a == "--every") every = std::max(1, std::atoi(argv[i + 1]));
+    else if (a == "--spacing") spacing = std::atof(argv[i + 1]);
+    else if (a == "--threads") threads = std::atoi(argv[i + 1]);
+    else {
+      std::fprintf(stderr, "unknown option %s\n", a.c_str());
+      return 2;
+    }
+  }
+  try {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
+    io::Scene scene = io::load_scene(scene_file);
+    if (spacing > 0) scene.liquid.particle_spacing = spacing;
+    const planner::PouringProblem problem = io::scene_to_problem(scene);
+    const planner::LiquidSetup liquid = io::scene_to_liquid(scene);
+    planner::Trajectory q;
+    if (!trajectory.empty()) {
+      q = io::read_trajectory_csv(trajectory);
+    } else {
+      const planner::InitializationResult init = planner::initialize(problem);
+      std::printf("initialization: %.2f s, feasible %d %s\n", init.seconds, init.feasible, init.infeasible.c_str());
+      q = init.q_c2.steps() > 0 ? init.q_c2 : init.q_c1;
+    }
+    if (steps > 0 && steps + 1 < q.steps()) q.q.conservativeResize(steps + 1, Eigen::NoChange);
+    std::printf("particles %zu, voxel %.4f m, steps %d, threads %d\n", liquid.particles.size(),
+                liquid.model->voxel_size, q.steps() - 1, threads);
+    std::printf("%6s %6s %6s %7s %7s %7s %4s %8s %8s %5s %7s %8s\n", "step", "t", "tilt", "source", "target", "else", "sub",
+                "active", "cells", "p_it", "vmax", "ms");
+    std::vector<double> ms;
+    planner::LoopOptions options;
+    options.on_frame = [&](int, const engine::Frame& f) {
+      ms.push_back(1e3 * f.stats.seconds);
+      if ((f.step + 1) % every != 0) return;
+      const planner::Outcome o = planner::classify_outcome(liquid, f.position, f.solid_pose.at(liquid.source_solid));
+      // Tilt: the container axis's angle from straight up (90° horizontal, > 90° opening down).
+      const Eigen::Vector3d axis = f.solid_pose.at(liquid.source_solid).rotation * Eigen::Vector3d::UnitZ();
+      const double tilt = std::acos(std::clamp(axis.z(), -1.0, 1.0)) * 180.0 / M_PI;
+      std::printf("%6d %6.2f %6.1f %7.3f %7.3f %7.3f %4d %8zu %8zu %5d %7.3f %8.2f\n", f.step + 1, f.time, tilt,
+                  o.in_source, o.in_target, o.spilled, f.stats.substeps, f.stats.active_voxels, f.stats.liquid_cells,
+                  f.stats.pressure_iterations, f.stats.max_speed, 1e3 * f.stats.seconds);
+      if (where) {  // the spilled particles in the source's frame: inside its box? how high?
+        const kernels::Pose pose = f.solid_pose.at(liquid.source_solid);
+        kernels::LevelSet::Sampler cav(*liquid.source_cavity), tgt(*liquid.target_cavity);
+        int n = 0, in_box = 0;
+        std::vector<double> zs, rs;
+        for (const auto& p : f.position) {
+          const Eigen::Vector3d w(p.x, p.y, p.z), x = pose.to_local(w);
+          if (cav.value(x) < 0 || tgt.value(liquid.target_pose.to_local(w)) < 0) continue;
+          ++n;
+          zs.push_back(x.z());
+          rs.push_back(std::hypot(x.x(), x.y()));
+          if (x.z() > -0.01 && x.z() < 0.3 && rs.back() < 0.06) ++in_box;
+        }
+        if (n) {
+          std::sort(zs.begin(), zs.end());
+          std::sort(rs.begin(), rs.end());
+          std::printf("       spilled %d: %d near the source; local z min %.3f median %.3f max %.3f; r median %.3f max %.3f\n", n,
+                      in_box, zs.front(), zs[zs.size() / 2], zs.back(), rs[rs.size() / 2], rs.back());
+        }
+      }
+      std::fflush(stdout);
+    };
+    const planner::PassResult r = planner::simulate_pass(problem, liquid, q, options, nullptr, "pour");
+    std::vector<double> sorted = ms;
+    std::sort(sorted.begin(), sorted.end());
+    double mean = 0;
+    for (double v : ms) mean += v;
+    mean /= std::max<std::size_t>(1, ms.size());
+    std::printf("pass: %d steps in %.1f s (busy cores %.2f); ms/step median %.2f mean %.2f; "
+                "outcome target %.3f source %.3f spilled %.3f; valid streamlines %zu\n",
+                r.steps, r.simulate_seconds, r.cpu_seconds / std::max(1e-9, r.simulate_seconds),
+                sorted.empty() ? 0.0 : sorted[sorted.size() / 2], mean, r.outcome.in_target, r.outcome.in_source,
+                r.outcome.spilled, r.valid_streamlines);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
