@@ -38,6 +38,8 @@ struct StepStats {
   double viscosity_residual = 0;    // kViscosity: max final relative residual over substeps
   std::size_t stuck_particles = 0;  // push-out found no solid normal (deep inside a solid)
   double max_speed = 0;             // m/s, particles, at the start of the last substep
+  double max_solid_speed = 0;       // m/s, bound of any solid's surface speed in this step
+                                    // (kernels::max_surface_speed); enters the CFL limit
   std::array<double, kNodeCount> node_seconds{};  // wall time per node, summed over substeps
   double seconds = 0;               // wall time of the whole step
   // --- numerical faults (issue 10; engine/faults.h says which stop the pass) ------------
@@ -68,6 +70,8 @@ struct FluidState {
   kernels::ParticleBins bins;            // kTopology (counting sort of the particles by cell)
   kernels::FaceArrays fraction;          // kSolidFractions: open face fraction in [0,1]
   kernels::FaceArrays u_solid;           // kSolidFractions: solid velocity on closed faces, m/s
+  kernels::FaceFlags solid_boundary;     // kSolidFractions: closed faces next to an open cell
+                                         // (kernels::solid_boundary_faces)
   kernels::FaceArrays u;                 // kParticlesToGrid, then kGravity, kViscosity,
                                          // kPressure, kExtrapolate: MAC velocity, m/s
   kernels::FaceArrays u_old;             // kParticlesToGrid: u after the transfer (FLIP delta)

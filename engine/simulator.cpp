@@ -71,7 +71,8 @@ std::size_t FluidState::memory_bytes() const {
              sizeof(Vec3f) +
          id.capacity() * 4 + topology.memory_bytes() + bins.memory_bytes() + faces(fraction) + faces(u_solid) +
          faces(u) + faces(u_old) + faces(weight) + phi.capacity() * 4 + pressure.capacity() * 4 +
-         valid[0].capacity() + valid[1].capacity() + valid[2].capacity() + pressure_ws.memory_bytes() +
+         valid[0].capacity() + valid[1].capacity() + valid[2].capacity() + solid_boundary[0].capacity() +
+         solid_boundary[1].capacity() + solid_boundary[2].capacity() + pressure_ws.memory_bytes() +
          viscosity_ws.memory_bytes();
 }
 
@@ -129,6 +130,20 @@ void check_finite(std::span<const T> v, const char* what, Node node, StepStats& 
     fail("liquid simulation: step ", st.step, " substep ", substep + 1, ", kernel '", node_name(node), "': ", bad,
          " non-finite value(s) in ", what);
 }
+// Runs the graph to completion; rethrows a node's exception after resetting the graph:
+// a cancelled graph leaves continue_nodes holding part of their predecessor count (gravity
+// waits for three), and reset() clears those counts, so that the next substep runs in
+// order instead of firing a node before its inputs are ready. The simulator stays usable:
+// the next step() runs normally or reports the same error again.
+void wait_for_steps(flow::graph& g) {
+  try {
+    g.wait_for_all();
+  } catch (...) {
+    g.reset();
+    throw;
+  }
+}
+
 std::span<const float> floats(const std::vector<Vec3f>& v) {
   return {reinterpret_cast<const float*>(v.data()), v.size() * 3};
 }
@@ -182,6 +197,7 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
   });
   auto* fractions = make(Node::kSolidFractions, [this, &S, h, thr, faces_finite] {
     kernels::solid_face_fractions(S.topology, h, graph_->solids_begin, S.fraction, S.u_solid, thr);
+    kernels::solid_boundary_faces(S.topology, S.fraction, S.solid_boundary, thr);
     faces_finite(S.fraction, "solid face fractions", Node::kSolidFractions);
     faces_finite(S.u_solid, "solid face velocities", Node::kSolidFractions);
   });
@@ -246,15 +262,27 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
   });
   auto* extrapolate = make(Node::kExtrapolate, [&S, &m, thr] {
     kernels::extrapolate_velocity(S.topology, S.u, S.valid, m.extrapolation_layers, thr);
+    // Closed faces carry the solid's velocity, not the extrapolated liquid's: otherwise the
+    // grid moves particles into walls and G2P's FLIP delta there is the difference between
+    // an extrapolated value and the particles' own velocity into the wall. A particle that
+    // push-out returns to the same spot every substep then gains that delta (and gravity)
+    // without moving: at FLIP 0.95 a drop on the cup's lip went from 3 to 5000 m/s in 17
+    // steps (tests/engine/flip_stability_test.cpp).
+    kernels::set_solid_faces(S.solid_boundary, S.u_solid, S.u, thr);
   });
   auto* g2p = make(Node::kGridToParticles, [this, &S, &m, h, thr] {
+    // A component whose stencil touches a solid boundary face takes PIC (see
+    // kernels/transfer.h): FLIP's delta is not defined at closed faces.
     kernels::grid_to_particles(S.topology, h, S.bins, S.u, S.u_old, static_cast<float>(m.flip_ratio), S.position,
-                               S.velocity, S.grid_velocity, thr);
+                               S.velocity, S.grid_velocity, thr, &S.solid_boundary);
     check_finite(floats(S.velocity), "particle velocities", Node::kGridToParticles, *graph_->stats, graph_->substep,
                  thr);
   });
   auto* advect = make(Node::kAdvect, [this, &S, &m, h, thr] {
     S.previous_position = S.position;
+    // The time-centred velocity (u_old + u_new) / 2 obeys the same boundary condition
+    // (u_old is not read after G2P).
+    kernels::set_solid_faces(S.solid_boundary, S.u_solid, S.u_old, thr);
     kernels::advect_rk2(S.topology, h, S.u, S.u_old, graph_->dt, S.bins, S.grid_velocity, S.position, thr);
     check_finite(floats(S.position), "particle positions", Node::kAdvect, *graph_->stats, graph_->substep, thr);
     count_cfl_overruns(S.position, S.previous_position, h, m.cfl, *graph_->stats, thr);
@@ -328,6 +356,9 @@ void Simulator::add_frame_sink(FrameSink sink) {
 void Simulator::set_solid_pose(std::size_t k, const kernels::Pose& pose) {
   DECANT_CHECK(k < model_->solids.size(), "Simulator::set_solid_pose: solid ", k, " does not exist (the model has ",
                model_->solids.size(), ")");
+  DECANT_CHECK(pose.translation.allFinite() && pose.rotation.coeffs().allFinite() && pose.rotation.norm() > 0,
+               "Simulator::set_solid_pose: solid ", k, " (", model_->solids[k].name,
+               "): expected a finite pose with a non-zero quaternion");
   next_pose_[k] = pose;
 }
 
@@ -357,7 +388,7 @@ void Simulator::run_substep(double dt, double s_begin, double s_end, const std::
   }
   G.nodes.front()->try_put(flow::continue_msg());
   try {
-    G.steps.wait_for_all();  // rethrows a node's exception
+    wait_for_steps(G.steps);
   } catch (...) {
     state_.stats = *G.stats;  // the failed step's counts (faults.h) stay readable
     throw;
@@ -377,6 +408,13 @@ const StepStats& Simulator::step() {
   StepStats st;
   st.step = state_.step;
   G.stats = &st;
+  // On any exit (an error included) the graph's stats pointer goes back to the state's,
+  // never left dangling at this frame's local.
+  struct Restore {
+    Graph& g;
+    StepStats* s;
+    ~Restore() { g.stats = s; }
+  } restore{G, &state_.stats};
   std::vector<kernels::RigidMotion> motions(m.solids.size());
   for (std::size_t k = 0; k < m.solids.size(); ++k) {
     const auto& poses = m.solids[k].poses;
@@ -386,6 +424,24 @@ const StepStats& Simulator::step() {
     motions[k].dt = m.step_dt;
   }
   const double h = m.voxel_size, T = m.step_dt;
+  // The solids' surface speed bounds the CFL limit too: a wall that moves more than
+  // model.cfl voxels in one substep passes the particles in its way (push-out then sends
+  // them to whichever side is nearer). A step that would need more than max_substeps for
+  // a solid alone is refused before anything moves, naming the solid.
+  std::size_t fastest = 0;
+  for (std::size_t k = 0; k < m.solids.size(); ++k) {
+    const double v = kernels::max_surface_speed(*m.solids[k].level_set, motions[k]);
+    DECANT_CHECK(std::isfinite(v), "liquid simulation: step ", st.step, ": solid ", k, " (", m.solids[k].name,
+                 ") has a non-finite pose or velocity");
+    if (v > st.max_solid_speed) {
+      st.max_solid_speed = v;
+      fastest = k;
+    }
+  }
+  DECANT_CHECK(st.max_solid_speed * T <= m.cfl * h * m.max_substeps, "liquid simulation: step ", st.step,
+               ": solid ", fastest, " (", m.solids.empty() ? "" : m.solids[fastest].name, ") moves at up to ",
+               st.max_solid_speed, " m/s, which needs more than ", m.max_substeps, " substeps at CFL ", m.cfl,
+               " (", m.cfl * h, " m per substep); expected a pose closer to the previous one");
   double t = 0;
   st.min_substep_dt = T;
   while (t < T * (1 - 1e-12)) {
@@ -399,15 +455,16 @@ const StepStats& Simulator::step() {
           return acc;
         },
         [](float a, float b) { return std::max(a, b); });
-    const double vmax = std::sqrt(static_cast<double>(vmax2));
-    st.max_speed = vmax;
+    st.max_speed = std::sqrt(static_cast<double>(vmax2));
+    const double vmax = std::max(st.max_speed, st.max_solid_speed);
     // Largest dt with (vmax + |g| dt) dt <= cfl h: gravity's gain within the substep counts.
     const double g = m.gravity.norm(), d = m.cfl * h;
     const double limit = (vmax > 0 || g > 0) ? 2 * d / (vmax + std::sqrt(vmax * vmax + 4 * g * d)) : T;
     double dt = T - t;
     if (limit < dt) dt = (t + 2 * limit >= T) ? 0.5 * (T - t) : limit;
     DECANT_CHECK(st.substeps < m.max_substeps, "liquid simulation: step ", st.step, ", kernel 'advect' (CFL split): needs more than ",
-                 m.max_substeps, " substeps (max particle speed ", vmax, " m/s at CFL ", m.cfl, ")");
+                 m.max_substeps, " substeps (max particle speed ", st.max_speed, " m/s, max solid speed ",
+                 st.max_solid_speed, " m/s, at CFL ", m.cfl, ")");
     G.substep = st.substeps;
     run_substep(dt, t / T, (t + dt) / T, motions);
     st.min_substep_dt = std::min(st.min_substep_dt, dt);
@@ -438,7 +495,7 @@ const StepStats& Simulator::step() {
   report(2, st.escaped_particles > 0,
          fmt::format("kernel 'push out': {} particle(s) outside the domain walls", st.escaped_particles));
   G.frame->try_put(flow::continue_msg());
-  G.steps.wait_for_all();
+  wait_for_steps(G.steps);
   state_.history.push_back(state_.stats);
   return state_.stats;
 }

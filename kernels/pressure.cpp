@@ -5,6 +5,7 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "kernels/error.h"
@@ -394,46 +395,69 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
 
 void extrapolate_velocity(const SparseTopology& topo, FaceArrays& u, FaceFlags& valid, int layers,
                           bool threaded) {
+  // Only active voxels are visited: every face a kernel reads (a particle's stencil, its
+  // RK2 midpoint's, the faces of liquid cells) lies within two voxels of a particle's cell,
+  // well inside the dilation, and inactive voxels are never valid, so skipping them
+  // changes no value that is read. Neighbours across the block's faces come from the six
+  // face-neighbour blocks, looked up once per block.
   const std::size_t nb = topo.num_blocks();
   FaceFlags old;
   for (int layer = 0; layer < layers; ++layer) {
     old = valid;
     for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
-      for (std::size_t k = a; k < b; ++k)
-        for (int l = 0; l < kBlockVoxels; ++l) {
-          const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
-          if (old[0][id] && old[1][id] && old[2][id]) continue;
-          const Int3 c = local_coord(l);
-          // The 6 neighbours: inside the block by index arithmetic, else via the table.
-          long nbr[6];
-          const bool interior = c.x > 0 && c.x < kBlockDim - 1 && c.y > 0 && c.y < kBlockDim - 1 && c.z > 0 &&
-                                c.z < kBlockDim - 1;
-          if (interior) {
-            const long i = static_cast<long>(id);
-            nbr[0] = i - 64; nbr[1] = i + 64; nbr[2] = i - 8; nbr[3] = i + 8; nbr[4] = i - 1; nbr[5] = i + 1;
-          } else {
-            for (int axis = 0; axis < 3; ++axis) {
-              nbr[2 * axis] = neighbour_cell(topo, k, c, axis, -1);
-              nbr[2 * axis + 1] = neighbour_cell(topo, k, c, axis, +1);
-            }
+      for (std::size_t k = a; k < b; ++k) {
+        int side[3][2];
+        for (int axis = 0; axis < 3; ++axis)
+          for (int s = 0; s < 2; ++s) {
+            int d[3] = {0, 0, 0};
+            d[axis] = s ? 1 : -1;
+            side[axis][s] = topo.neighbour(k, d[0], d[1], d[2]);
           }
-          for (std::size_t ax = 0; ax < 3; ++ax) {
-            if (old[ax][id]) continue;
-            double s = 0;
-            int m = 0;
-            for (int d = 0; d < 6; ++d) {
-              const long j = nbr[d];
-              if (j >= 0 && old[ax][static_cast<std::size_t>(j)]) {
-                s += u[ax][static_cast<std::size_t>(j)];
-                ++m;
+        for (int wd = 0; wd < 8; ++wd) {
+          uint64_t word = topo.active_word(k, wd);
+          while (word) {
+            const int l = wd * 64 + std::countr_zero(word);
+            word &= word - 1;
+            const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
+            if (old[0][id] && old[1][id] && old[2][id]) continue;
+            const Int3 c = local_coord(l);
+            const int cc[3] = {c.x, c.y, c.z};
+            constexpr long stride[3] = {64, 8, 1};
+            long nbr[6];
+            for (int axis = 0; axis < 3; ++axis) {
+              const long i = static_cast<long>(id);
+              if (cc[axis] > 0) {
+                nbr[2 * axis] = i - stride[axis];
+              } else {
+                const int s = side[axis][0];
+                nbr[2 * axis] = s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + l + 7 * stride[axis];
+              }
+              if (cc[axis] < kBlockDim - 1) {
+                nbr[2 * axis + 1] = i + stride[axis];
+              } else {
+                const int s = side[axis][1];
+                nbr[2 * axis + 1] = s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + l - 7 * stride[axis];
               }
             }
-            if (m > 0) {
-              u[ax][id] = static_cast<float>(s / m);
-              valid[ax][id] = 1;
+            for (std::size_t ax = 0; ax < 3; ++ax) {
+              if (old[ax][id]) continue;
+              double sum = 0;
+              int m = 0;
+              for (int d = 0; d < 6; ++d) {
+                const long j = nbr[d];
+                if (j >= 0 && old[ax][static_cast<std::size_t>(j)]) {
+                  sum += u[ax][static_cast<std::size_t>(j)];
+                  ++m;
+                }
+              }
+              if (m > 0) {
+                u[ax][id] = static_cast<float>(sum / m);
+                valid[ax][id] = 1;
+              }
             }
           }
         }
+      }
     });
   }
 }

@@ -218,6 +218,13 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
     body(tbb::blocked_range<std::size_t>(0, topo.num_blocks()));
 }
 
+double max_surface_speed(const LevelSet& ls, const RigidMotion& motion) {
+  double r = 0;
+  const Eigen::AlignedBox3d& b = ls.bounds();
+  for (int c = 0; c < 8; ++c) r = std::max(r, b.corner(static_cast<Eigen::AlignedBox3d::CornerType>(c)).norm());
+  return motion.linear_velocity().norm() + motion.angular_velocity().norm() * r;
+}
+
 std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec3f> pos,
                                std::span<Vec3f> vel, bool threaded, std::span<const Vec3f> previous,
                                double step) {

@@ -67,6 +67,13 @@ float fraction_inside(float bl, float br, float tl, float tr);
 void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& set,
                           FaceArrays& fraction, FaceArrays& u_solid, bool threaded = true);
 
+// An upper bound of the speed of the solid's material anywhere in its level set's band
+// during `motion` (constant v and w over the interval): |v| + |w| max |x_local| over the
+// band's corners, since v + w x (R x_local) is the velocity at x. The CFL limit of a
+// substep includes it (engine/simulator.cpp): a wall moving more than a few voxels per
+// substep would otherwise pass particles that push-out then sends to the wrong side.
+double max_surface_speed(const LevelSet& ls, const RigidMotion& motion);
+
 // Moves every particle with solid distance < margin along the solid normal to distance
 // margin, and removes the part of its velocity (relative to the solid) that points into
 // the solid. Returns the number of particles that could not be pushed (no normal).

@@ -69,6 +69,8 @@ class SparseTopology {
   bool active(std::size_t cell) const {
     return (masks_[cell >> 6] >> (cell & 63)) & 1u;
   }
+  // Word w (0..7) of block b's active mask: bit j is voxel w * 64 + j (local index).
+  uint64_t active_word(std::size_t b, int w) const { return masks_[b * 8 + static_cast<std::size_t>(w)]; }
   std::size_t active_voxels() const { return active_voxels_; }
   std::size_t memory_bytes() const;
 

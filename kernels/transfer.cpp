@@ -24,8 +24,6 @@ inline int ifloor(double v) { return static_cast<int>(std::floor(v)); }
 // Block offset (-1, 0, 1) of a halo coordinate h in [-1, 8] relative to a block.
 inline int halo_block(int h) { return h < 0 ? -1 : (h >= kBlockDim ? 1 : 0); }
 
-// Staggered offsets: component a lives at integer index along a, half-integer elsewhere.
-inline double face_offset(int comp, int axis) { return comp == axis ? 0.0 : 0.5; }
 
 }  // namespace
 
@@ -124,37 +122,62 @@ void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins&
       std::fill(den.begin(), den.end(), 0.0f);
       halo->load(topo, bins, b);
       const Int3 o = topo.origin(b);
+      const double org[3] = {static_cast<double>(o.x), static_cast<double>(o.y), static_cast<double>(o.z)};
       for (int k = 0; k < 1000; ++k) {
         for (uint32_t s = halo->begin[k]; s < halo->end[k]; ++s) {
           const float* p = &bins.sorted_pos[3 * s];
           const float* v = &bins.sorted_vel[3 * s];
+          // Block-local voxel coordinates for both staggerings (see PointCoords below):
+          // integer along the component's axis, half-integer across it.
+          int bi[3], bh[3];
+          float fi[3], fh[3];
+          for (int ax = 0; ax < 3; ++ax) {
+            const double g = p[ax] * inv - org[ax];
+            const double fl = std::floor(g), flh = std::floor(g - 0.5);
+            bi[ax] = static_cast<int>(fl);
+            fi[ax] = static_cast<float>(g - fl);
+            bh[ax] = static_cast<int>(flh);
+            fh[ax] = static_cast<float>(g - 0.5 - flh);
+          }
           for (int a = 0; a < 3; ++a) {
-            double g[3];
             int base[3];
             float f[3];
-            bool any = true;
+            bool any = true, inner = true;
             for (int ax = 0; ax < 3; ++ax) {
-              g[ax] = p[ax] * inv - face_offset(a, ax) - (ax == 0 ? o.x : ax == 1 ? o.y : o.z);
-              base[ax] = ifloor(g[ax]);
-              f[ax] = static_cast<float>(g[ax] - base[ax]);
-              if (base[ax] < -1 || base[ax] > kBlockDim - 1) any = false;
+              base[ax] = ax == a ? bi[ax] : bh[ax];
+              f[ax] = ax == a ? fi[ax] : fh[ax];
+              any = any && base[ax] >= -1 && base[ax] <= kBlockDim - 1;
+              inner = inner && base[ax] >= 0 && base[ax] <= kBlockDim - 2;
             }
             if (!any) continue;
+            const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
+            float* na = &num[static_cast<std::size_t>(a) * kBlockVoxels];
+            float* da = &den[static_cast<std::size_t>(a) * kBlockVoxels];
+            const float va = v[a];
+            if (inner) {  // all 8 corners in this block (most particles of its own cells)
+              const int l0 = local_index(base[0], base[1], base[2]);
+              for (int c = 0; c < 8; ++c) {
+                const int l = l0 + ((c >> 2) << 6) + (((c >> 1) & 1) << 3) + (c & 1);
+                const float w = wx[c >> 2] * wy[(c >> 1) & 1] * wz[c & 1];
+                na[l] += w * va;
+                da[l] += w;
+              }
+              continue;
+            }
             for (int dx = 0; dx < 2; ++dx) {
               const int ix = base[0] + dx;
               if (ix < 0 || ix >= kBlockDim) continue;
-              const float wx = dx ? f[0] : 1.0f - f[0];
               for (int dy = 0; dy < 2; ++dy) {
                 const int iy = base[1] + dy;
                 if (iy < 0 || iy >= kBlockDim) continue;
-                const float wxy = wx * (dy ? f[1] : 1.0f - f[1]);
+                const float wxy = wx[dx] * wy[dy];
                 for (int dz = 0; dz < 2; ++dz) {
                   const int iz = base[2] + dz;
                   if (iz < 0 || iz >= kBlockDim) continue;
-                  const float w = wxy * (dz ? f[2] : 1.0f - f[2]);
-                  const int l = a * kBlockVoxels + local_index(ix, iy, iz);
-                  num[l] += w * v[a];
-                  den[l] += w;
+                  const float w = wxy * wz[dz];
+                  const int l = local_index(ix, iy, iz);
+                  na[l] += w * va;
+                  da[l] += w;
                 }
               }
             }
@@ -173,84 +196,155 @@ void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins&
 
 namespace {
 
-// Indices and trilinear weights of the 8 faces around x for component a. Blocks are
-// resolved through the hint block's 27-neighbour table (a table read per corner), with
-// the hash lookup only when x is more than a block away from the hint.
+// Indices and trilinear weights of the 8 faces around a point for one component. Corner k
+// is (dx, dy, dz) = (k >> 2, (k >> 1) & 1, k & 1); id -1: the block is not allocated.
 struct Stencil {
   long id[8];
-  double w[8];
+  float w[8];
 };
 
-inline void stencil(const SparseTopology& topo, double inv_h, int a, const Vec3f& x, int hint, Stencil& st) {
-  int lo[3][2], off[3][2];
-  double f[3];
-  Int3 hb{0, 0, 0};
-  if (hint >= 0) {
-    const Int3 o = topo.origin(static_cast<std::size_t>(hint));
-    hb = {o.x >> kBlockLog2, o.y >> kBlockLog2, o.z >> kBlockLog2};
-  }
-  const int hbc[3] = {hb.x, hb.y, hb.z};
-  bool near = hint >= 0;
+// The point in voxel units, per axis, for both staggerings: faces normal to the axis sit
+// at integer coordinates (base bi, fraction fi), the other components' faces at
+// half-integers (bh, fh). Computed once per point and shared by the three components
+// (the old per-component double-precision stencil was G2P's and advection's main cost).
+struct PointCoords {
+  int bi[3], bh[3];
+  float fi[3], fh[3];
+};
+
+inline void point_coords(const Vec3f& x, double inv_h, PointCoords& pc) {
   for (int ax = 0; ax < 3; ++ax) {
-    const double g = x[ax] * inv_h - face_offset(a, ax);
-    const int base = ifloor(g);
-    f[ax] = g - base;
-    for (int d = 0; d < 2; ++d) {
-      const int c = base + d;
-      lo[ax][d] = c;
-      off[ax][d] = block_of(c) - hbc[ax];
-      if (off[ax][d] < -1 || off[ax][d] > 1) near = false;
-    }
+    const double g = x[ax] * inv_h;
+    const double fl = std::floor(g), flh = std::floor(g - 0.5);
+    pc.bi[ax] = static_cast<int>(fl);
+    pc.fi[ax] = static_cast<float>(g - fl);
+    pc.bh[ax] = static_cast<int>(flh);
+    pc.fh[ax] = static_cast<float>(g - 0.5 - flh);
   }
-  int k = 0;
-  for (int dx = 0; dx < 2; ++dx)
-    for (int dy = 0; dy < 2; ++dy)
-      for (int dz = 0; dz < 2; ++dz, ++k) {
-        st.w[k] = (dx ? f[0] : 1 - f[0]) * (dy ? f[1] : 1 - f[1]) * (dz ? f[2] : 1 - f[2]);
-        int b;
-        if (near)
-          b = topo.neighbour(static_cast<std::size_t>(hint), off[0][dx], off[1][dy], off[2][dz]);
-        else
-          b = topo.find_block({block_of(lo[0][dx]), block_of(lo[1][dy]), block_of(lo[2][dz])});
-        st.id[k] = b < 0 ? -1 : static_cast<long>(b) * kBlockVoxels + local_index(lo[0][dx], lo[1][dy], lo[2][dz]);
-      }
 }
 
-inline double apply_stencil(const Stencil& st, const std::vector<float>& u) {
-  double acc = 0;
+// The stencil of component a. `hint` is a block within one block (per axis) of every
+// corner, with block coordinate hb; corners are resolved through its 27-neighbour table.
+// When all 8 corners lie in one block (7 times in 8 per axis) one table read serves all.
+inline void stencil_of(const SparseTopology& topo, int hint, const int hb[3], const PointCoords& pc, int a,
+                       Stencil& st) {
+  int base[3];
+  float f[3];
+  for (int ax = 0; ax < 3; ++ax) {
+    base[ax] = ax == a ? pc.bi[ax] : pc.bh[ax];
+    f[ax] = ax == a ? pc.fi[ax] : pc.fh[ax];
+  }
+  const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
+  for (int k = 0; k < 8; ++k) st.w[k] = wx[k >> 2] * wy[(k >> 1) & 1] * wz[k & 1];
+  int off[3][2], loc[3][2];
+  bool near = hint >= 0, single = true;
+  for (int ax = 0; ax < 3; ++ax)
+    for (int d = 0; d < 2; ++d) {
+      const int c = base[ax] + d;
+      off[ax][d] = block_of(c) - hb[ax];
+      loc[ax][d] = c & 7;
+      near = near && off[ax][d] >= -1 && off[ax][d] <= 1;
+    }
+  for (int ax = 0; ax < 3; ++ax) single = single && off[ax][0] == off[ax][1];
+  if (near && single) {
+    const int b = topo.neighbour(static_cast<std::size_t>(hint), off[0][0], off[1][0], off[2][0]);
+    if (b < 0) {
+      for (long& id : st.id) id = -1;
+      return;
+    }
+    const long b0 = static_cast<long>(b) * kBlockVoxels + local_index(loc[0][0], loc[1][0], loc[2][0]);
+    // local_index: x << 6 | y << 3 | z, so the corners are b0 + {0, 1, 8, 9, 64, 65, 72, 73}.
+    for (int k = 0; k < 8; ++k) st.id[k] = b0 + ((k >> 2) << 6) + (((k >> 1) & 1) << 3) + (k & 1);
+    return;
+  }
+  for (int k = 0; k < 8; ++k) {
+    const int dx = k >> 2, dy = (k >> 1) & 1, dz = k & 1;
+    int b;
+    if (near)
+      b = topo.neighbour(static_cast<std::size_t>(hint), off[0][dx], off[1][dy], off[2][dz]);
+    else
+      b = topo.find_block({block_of(base[0] + dx), block_of(base[1] + dy), block_of(base[2] + dz)});
+    st.id[k] = b < 0 ? -1 : static_cast<long>(b) * kBlockVoxels + local_index(loc[0][dx], loc[1][dy], loc[2][dz]);
+  }
+}
+
+inline void hint_block(const SparseTopology& topo, int hint, int hb[3]) {
+  hb[0] = hb[1] = hb[2] = 0;
+  if (hint < 0) return;
+  const Int3 o = topo.origin(static_cast<std::size_t>(hint));
+  hb[0] = o.x >> kBlockLog2;
+  hb[1] = o.y >> kBlockLog2;
+  hb[2] = o.z >> kBlockLog2;
+}
+
+inline float apply_stencil(const Stencil& st, const std::vector<float>& u) {
+  float acc = 0;
   for (int k = 0; k < 8; ++k)
     if (st.id[k] >= 0) acc += st.w[k] * u[static_cast<std::size_t>(st.id[k])];
   return acc;
 }
 
+// Both fields through one stencil.
+inline void apply_stencil2(const Stencil& st, const std::vector<float>& u, const std::vector<float>& v, float& su,
+                           float& sv) {
+  float a = 0, b = 0;
+  for (int k = 0; k < 8; ++k)
+    if (st.id[k] >= 0) {
+      const std::size_t i = static_cast<std::size_t>(st.id[k]);
+      a += st.w[k] * u[i];
+      b += st.w[k] * v[i];
+    }
+  su = a;
+  sv = b;
+}
+
 }  // namespace
 
 Vec3f sample_faces(const SparseTopology& topo, double h, const FaceArrays& u, Vec3f x, int hint) {
-  const double inv = 1.0 / h;
+  PointCoords pc;
+  point_coords(x, 1.0 / h, pc);
+  int hb[3];
+  hint_block(topo, hint, hb);
   Vec3f out;
   Stencil st;
   for (int a = 0; a < 3; ++a) {
-    stencil(topo, inv, a, x, hint, st);
-    out[a] = static_cast<float>(apply_stencil(st, u[static_cast<std::size_t>(a)]));
+    stencil_of(topo, hint, hb, pc, a, st);
+    out[a] = apply_stencil(st, u[static_cast<std::size_t>(a)]);
   }
   return out;
 }
 
+// G2P and advection walk the particles in bin order (sorted by cell), so that the grid
+// reads of neighbouring iterations hit the same cache lines; each particle is written
+// once, at its own index, so the result is the same in any order and for any thread count.
 void grid_to_particles(const SparseTopology& topo, double h, const ParticleBins& bins,
                        const FaceArrays& u_new, const FaceArrays& u_old, float flip,
                        std::span<const Vec3f> pos, std::span<Vec3f> vel, std::span<Vec3f> grid_vel,
-                       bool threaded) {
+                       bool threaded, const FaceFlags* boundary) {
+  const double inv = 1.0 / h;
   for_range(pos.size(), 2048, threaded, [&](std::size_t a, std::size_t b) {
-    const double inv = 1.0 / h;
     Stencil st;
-    for (std::size_t i = a; i < b; ++i) {
-      Vec3f un, uo;
+    PointCoords pc;
+    for (std::size_t s = a; s < b; ++s) {
+      const std::size_t i = bins.order[s];
+      const int hint = bins.block[i];
+      int hb[3];
+      hint_block(topo, hint, hb);
+      point_coords(pos[i], inv, pc);
+      Vec3f un, uo, fl{flip, flip, flip};
       for (int c = 0; c < 3; ++c) {  // one stencil, two fields
-        stencil(topo, inv, c, pos[i], bins.block[i], st);
-        un[c] = static_cast<float>(apply_stencil(st, u_new[static_cast<std::size_t>(c)]));
-        uo[c] = static_cast<float>(apply_stencil(st, u_old[static_cast<std::size_t>(c)]));
+        stencil_of(topo, hint, hb, pc, c, st);
+        apply_stencil2(st, u_new[static_cast<std::size_t>(c)], u_old[static_cast<std::size_t>(c)], un[c], uo[c]);
+        if (boundary != nullptr) {
+          const std::vector<uint8_t>& bd = (*boundary)[static_cast<std::size_t>(c)];
+          for (int k = 0; k < 8; ++k)
+            if (st.id[k] >= 0 && bd[static_cast<std::size_t>(st.id[k])]) fl[c] = 0.0f;
+        }
       }
-      vel[i] = flip * (vel[i] + un - uo) + (1.0f - flip) * un;
+      // One touched boundary face makes the whole particle PIC: the normal component alone
+      // was not enough (the tilted-cup pour still reached 775 m/s at step 190).
+      const float f = std::min(fl[0], std::min(fl[1], fl[2]));
+      for (int c = 0; c < 3; ++c) vel[i][c] = f * (vel[i][c] + un[c] - uo[c]) + (1.0f - f) * un[c];
       grid_vel[i] = 0.5f * (un + uo);
     }
   });
@@ -263,17 +357,94 @@ void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new, c
   const double inv = 1.0 / h;
   for_range(pos.size(), 2048, threaded, [&](std::size_t a, std::size_t b) {
     Stencil st;
-    for (std::size_t i = a; i < b; ++i) {
+    PointCoords pc;
+    for (std::size_t s = a; s < b; ++s) {
+      const std::size_t i = bins.order[s];
+      const int hint = bins.block[i];
+      int hb[3];
+      hint_block(topo, hint, hb);
       const Vec3f mid = pos[i] + (0.5f * fdt) * grid_vel[i];
+      point_coords(mid, inv, pc);
       Vec3f v;
       for (int c = 0; c < 3; ++c) {  // the time-centred velocity (u_old + u_new) / 2 at mid
-        stencil(topo, inv, c, mid, bins.block[i], st);
-        v[c] = static_cast<float>(0.5 * (apply_stencil(st, u_new[static_cast<std::size_t>(c)]) +
-                                         apply_stencil(st, u_old[static_cast<std::size_t>(c)])));
+        float un, uo;
+        stencil_of(topo, hint, hb, pc, c, st);
+        apply_stencil2(st, u_new[static_cast<std::size_t>(c)], u_old[static_cast<std::size_t>(c)], un, uo);
+        v[c] = 0.5f * (un + uo);
       }
       pos[i] = pos[i] + fdt * v;
     }
   });
+}
+
+void solid_boundary_faces(const SparseTopology& topo, const FaceArrays& fraction, FaceFlags& boundary,
+                          bool threaded) {
+  const std::size_t nb = topo.num_blocks(), nc = topo.num_cells();
+  std::vector<uint8_t> open(nc, 0);
+  constexpr long stride[3] = {64, 8, 1};
+  // Index of the cell next to (block k, local l) along axis at sign s, or -1.
+  auto across = [&](std::size_t k, int l, const int side[3][2], int axis, int s) -> long {
+    const Int3 c = local_coord(l);
+    const int cc[3] = {c.x, c.y, c.z};
+    const long id = static_cast<long>(k) * kBlockVoxels + l;
+    if (s < 0) {
+      if (cc[axis] > 0) return id - stride[axis];
+      return side[axis][0] < 0 ? -1 : static_cast<long>(side[axis][0]) * kBlockVoxels + l + 7 * stride[axis];
+    }
+    if (cc[axis] < kBlockDim - 1) return id + stride[axis];
+    return side[axis][1] < 0 ? -1 : static_cast<long>(side[axis][1]) * kBlockVoxels + l - 7 * stride[axis];
+  };
+  auto sides = [&](std::size_t k, int side[3][2]) {
+    for (int axis = 0; axis < 3; ++axis)
+      for (int s = 0; s < 2; ++s) {
+        int d[3] = {0, 0, 0};
+        d[axis] = s ? 1 : -1;
+        side[axis][s] = topo.neighbour(k, d[0], d[1], d[2]);
+      }
+  };
+  for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t k = a; k < b; ++k) {
+      int side[3][2];
+      sides(k, side);
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
+        bool o = false;
+        for (std::size_t ax = 0; ax < 3 && !o; ++ax) {
+          o = fraction[ax][id] > 0.0f;
+          const long up = across(k, l, side, static_cast<int>(ax), +1);
+          o = o || (up >= 0 && fraction[ax][static_cast<std::size_t>(up)] > 0.0f);
+        }
+        open[id] = o ? 1 : 0;
+      }
+    }
+  });
+  for (std::size_t ax = 0; ax < 3; ++ax) boundary[ax].assign(nc, 0);
+  for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t k = a; k < b; ++k) {
+      int side[3][2];
+      sides(k, side);
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
+        for (std::size_t ax = 0; ax < 3; ++ax) {
+          if (fraction[ax][id] > 0.0f) continue;
+          const long lo = across(k, l, side, static_cast<int>(ax), -1);
+          boundary[ax][id] = (open[id] || (lo >= 0 && open[static_cast<std::size_t>(lo)])) ? 1 : 0;
+        }
+      }
+    }
+  });
+}
+
+void set_solid_faces(const FaceFlags& boundary, const FaceArrays& u_solid, FaceArrays& u, bool threaded) {
+  for (std::size_t a = 0; a < 3; ++a) {
+    DECANT_CHECK(boundary[a].size() == u[a].size() && u_solid[a].size() == u[a].size(),
+                 "set_solid_faces: expected arrays of ", u[a].size(), " faces, got boundary ", boundary[a].size(),
+                 ", u_solid ", u_solid[a].size());
+    for_range(u[a].size(), 1 << 14, threaded, [&](std::size_t b, std::size_t e) {
+      for (std::size_t i = b; i < e; ++i)
+        if (boundary[a][i]) u[a][i] = u_solid[a][i];
+    });
+  }
 }
 
 void liquid_level_set(const SparseTopology& topo, double h, const ParticleBins& bins, double radius,
@@ -286,6 +457,13 @@ void liquid_level_set(const SparseTopology& topo, double h, const ParticleBins& 
       halo->load(topo, bins, b);
       const Int3 o = topo.origin(b);
       for (int l = 0; l < kBlockVoxels; ++l) {
+        float& out = phi[b * kBlockVoxels + static_cast<std::size_t>(l)];
+        // Inactive voxels lie outside the dilation (>= 1 voxel) of the particles' cells, so
+        // no particle is in their 27-neighbourhood: +h, as below, without the look.
+        if (!topo.active(b * kBlockVoxels + static_cast<std::size_t>(l))) {
+          out = fh;
+          continue;
+        }
         const Int3 c = local_coord(l);
         int occupied = 0;
         for (int dx = -1; dx <= 1; ++dx)
@@ -294,7 +472,6 @@ void liquid_level_set(const SparseTopology& topo, double h, const ParticleBins& 
               const int k = Halo::index(c.x + dx, c.y + dy, c.z + dz);
               occupied += halo->end[k] > halo->begin[k] ? 1 : 0;
             }
-        float& out = phi[b * kBlockVoxels + static_cast<std::size_t>(l)];
         if (occupied == 27) {
           out = -fh;
           continue;

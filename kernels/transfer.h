@@ -26,6 +26,8 @@ namespace decant::kernels {
 
 // Three arrays (x, y, z faces) of num_cells() values each.
 using FaceArrays = std::array<std::vector<float>, 3>;
+// Three arrays of per-face flags (0/1), same layout.
+using FaceFlags = std::array<std::vector<uint8_t>, 3>;
 
 // Cell of each particle: floor(x / h).
 void particle_cells(double h, std::span<const Vec3f> pos, std::vector<Int3>& cells,
@@ -47,10 +49,19 @@ Vec3f sample_faces(const SparseTopology& topo, double h, const FaceArrays& u, Ve
 
 // FLIP/PIC blend (flip in [0,1]): v = flip (v + u_new(x) - u_old(x)) + (1 - flip) u_new(x).
 // Writes grid_vel = (u_old(x) + u_new(x)) / 2 for the first RK2 stage of advect_rk2.
+// With `boundary` (solid_boundary_faces), a component whose stencil touches a boundary
+// face of that component takes PIC, v_c = u_new,c(x): there u_old holds the particles'
+// transferred velocity into the wall while u_new holds the solid's, so their difference is
+// no change of the liquid's velocity; added to a particle that push-out has stopped, it
+// bounces it off the wall (+3.5 m/s off the floor in the tilted-cup pour) or, on a particle
+// held in place, accumulates without bound. Only the normal component is affected: the
+// tangential ones stay FLIP (a full PIC next to walls damped a sheet of water spreading on
+// a floor to a quarter of its width).
 void grid_to_particles(const SparseTopology& topo, double h, const ParticleBins& bins,
                        const FaceArrays& u_new, const FaceArrays& u_old, float flip,
                        std::span<const Vec3f> pos, std::span<Vec3f> vel,
-                       std::span<Vec3f> grid_vel, bool threaded = true);
+                       std::span<Vec3f> grid_vel, bool threaded = true,
+                       const FaceFlags* boundary = nullptr);
 
 // RK2 (midpoint) through the grid with the time-centred velocity w = (u_old + u_new) / 2
 // of the substep (u_old: after P2G, u_new: after projection):
@@ -60,10 +71,29 @@ void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new,
                 const FaceArrays& u_old, double dt, const ParticleBins& bins,
                 std::span<const Vec3f> grid_vel, std::span<Vec3f> pos, bool threaded = true);
 
+// The solid's boundary faces: closed faces (fraction == 0) with an open cell (a cell
+// with any face fraction > 0) on at least one side, i.e. the faces whose normal crosses
+// the solid's surface. Closed faces between two closed cells (inside the solid, e.g. the
+// tangential components below a floor) are not boundary faces.
+void solid_boundary_faces(const SparseTopology& topo, const FaceArrays& fraction, FaceFlags& boundary,
+                          bool threaded = true);
+
+// The solid boundary condition on the grid: every boundary face takes the solid's
+// velocity, u = u_solid (its normal component: a face stores the component along its
+// normal). Extrapolation fills them with the liquid's velocity, which carries particles
+// into the wall (push-out then sends them back, every substep) and makes the FLIP delta
+// there meaningless; with the solid's normal velocity, interpolation near a wall tends to
+// no penetration (Bridson, "Fluid Simulation for Computer Graphics", 4.2) while the
+// tangential components (faces inside the solid) keep their extrapolated, free-slip values.
+void set_solid_faces(const FaceFlags& boundary, const FaceArrays& u_solid, FaceArrays& u,
+                     bool threaded = true);
+
 // Liquid level set at cell centres: phi = min_p |x_c - x_p| - r over the particles of
 // the 27 neighbouring cells (r = radius). Cells whose 27-neighbourhood is all occupied
 // get -h (they are deep inside; exact values are not needed there), cells with no
-// particle in their 27-neighbourhood get +h (their true value is >= h - r > 0).
+// particle in their 27-neighbourhood get +h (their true value is >= h - r > 0), and so do
+// inactive cells without a look (the topology must be dilated by >= 1 voxel around the
+// particles' cells, as SparseTopology::rebuild does in the engine).
 void liquid_level_set(const SparseTopology& topo, double h, const ParticleBins& bins,
                       double radius, std::vector<float>& phi, bool threaded = true);
 

@@ -1,6 +1,7 @@
 // Moving containers and conservation (issue 3).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -77,16 +78,18 @@ TEST(SceneMovingSolids, ClosedBoxRotated90KeepsEveryParticle) {
 // degrees over 1.2 s: it empties through its opening (more than 80% of the liquid is out
 // after 2 s) and never through its walls: a particle that leaves the cavity does so above
 // the rim minus one voxel (in the cup's frame), and none is ever inside the wall by more
-// than 0.1 voxel.
+// than 0.1 voxel. FLIP 0.95 without viscosity (the engine's least damped setting): the
+// pour stays bounded, every particle slower than 5 m/s (free fall from the cup to the
+// floor gives 3.1 m/s; measured 3.13 after the fix; before boundary faces carried the
+// solid's velocity a drop on the lip reached 5000 m/s by step 145, so this test ran at PIC:
+// tests/engine/flip_stability_test.cpp).
 TEST(SceneMovingSolids, OpenCupTiltedEmptiesThroughItsOpening) {
   const double h = 0.01, r = 0.06, ht = 0.10, t = 2 * h;
   auto model = std::make_shared<FluidModel>();
   model->voxel_size = h;
   model->domain = Eigen::AlignedBox3d(Eigen::Vector3d(-0.6, -0.6, 0), Eigen::Vector3d(0.6, 0.6, 1.0));  // a floor
-  // PIC (flip_ratio 0): with FLIP 0.95-0.97 the splash on the floor after the pour grows
-  // unstable (300 m/s by step ~155, a known open bug of the engine; see the report of
-  // issue 3). This test is about the container walls, which PIC exercises the same way.
-  model->flip_ratio = 0.0;
+  model->flip_ratio = 0.95;
+  model->viscosity = 0.0;
   SolidModel cup;
   cup.name = "cup";
   cup.level_set = kernels::LevelSet::from_function(
@@ -106,9 +109,10 @@ TEST(SceneMovingSolids, OpenCupTiltedEmptiesThroughItsOpening) {
   Simulator sim(model, make_state(*model, std::move(p)));
   auto in_cavity = [&](const Eigen::Vector3d& l) { return std::hypot(l.x(), l.y()) < r && l.z() > 0 && l.z() < ht; };
   std::vector<char> inside(n, 1);
-  double worst_wall = 1, lowest_exit = 1;
+  double worst_wall = 1, lowest_exit = 1, worst_speed = 0;
   for (int i = 0; i < 200; ++i) {
     sim.step();
+    for (const Vec3f& v : sim.state().velocity) worst_speed = std::max(worst_speed, static_cast<double>(kernels::norm(v)));
     const kernels::Pose& ps = sim.state().solid_pose[0];
     for (std::size_t j = 0; j < n; ++j) {
       const Vec3f& x = sim.state().position[j];
@@ -124,6 +128,7 @@ TEST(SceneMovingSolids, OpenCupTiltedEmptiesThroughItsOpening) {
   EXPECT_GT(static_cast<double>(out), 0.8 * static_cast<double>(n));
   EXPECT_GT(lowest_exit, ht - h);
   EXPECT_GT(worst_wall, -0.1 * h);
+  EXPECT_LT(worst_speed, 5.0);
 }
 
 // Conservation over 5 s of sloshing in a box moved back and forth (amplitude 2 cm,
