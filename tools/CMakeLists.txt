@@ -61,3 +61,5 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/decant.pc DESTINATION ${CMAKE_INSTALL_
 target_sources(decant_cli_commands PRIVATE cmd_plan.cpp plan_run.cpp)
 # decant simulate (issue 9).
 target_sources(decant_cli_commands PRIVATE cmd_simulate.cpp)
+# decant scale (issue 8): the scaling study over particles and threads.
+target_sources(decant_cli_commands PRIVATE cmd_scale.cpp)

@@ -1,0 +1,319 @@
+// `decant scale`: the scaling study of issue 8 on the reference dam break
+// (`decant bench dambreak`): particle counts log-spaced from --min-particles to
+// --max-particles, times thread counts (1 to the cores present, or --threads-list).
+//
+// Every point is its own child process (this executable, `--threads T bench dambreak
+// --voxel V --json`), so that its peak RSS is its own and oneTBB's thread cap is set once
+// per process. Points run interleaved (for each particle count: repeat r, each thread
+// count) so that a change in the machine's load hits all thread counts alike; each
+// figure is the median over --repeats runs.
+//
+// Outputs in --out: scale.csv (one row per point), scale_time.png (ms per step against
+// particles, log-log, one line per thread count, with a linear reference) and
+// scale_memory.png (peak-RSS and engine-state bytes per particle); a JSON summary on
+// stdout with the issue's three checks (time grows no faster than linearly, memory per
+// particle falls or stays flat, parallel efficiency on 2 threads >= 85% from 10^5 up).
+#include <sys/resource.h>
+#include <tbb/info.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "io/atomic_file.h"
+#include "io/plot.h"
+#include "kernels/error.h"
+#include "tools/cli.h"
+
+namespace decant::cli {
+namespace {
+
+struct ScaleOptions {
+  double min_particles = 1e4;
+  double max_particles = 1e6;
+  int points = 5;
+  std::vector<int> threads;  // empty: 1 .. the cores present
+  int steps = 10;
+  int repeats = 3;
+  double viscosity = 0.0;    // Pa s; 0: inviscid (issue 3's figures are without viscosity)
+  std::string out = "scale.out";
+};
+
+// The dam break seeds 8 particles per voxel in two blocks of 0.421875 m^3 in total each:
+// N ~ 8 * 0.84375 / h^3 = 6.75 / h^3 (104 966 at h = 0.04 m after discretization).
+double voxel_for(double particles) { return std::cbrt(6.75 / particles); }
+
+double median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+double load_average() {
+  std::ifstream f("/proc/loadavg");
+  double l = std::nan("");
+  f >> l;
+  return l;
+}
+
+// CPU seconds (user + system) used so far by waited-for children.
+double children_cpu_seconds() {
+  rusage ru{};
+  getrusage(RUSAGE_CHILDREN, &ru);
+  return static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+}
+
+// Runs one point in a child process and returns its `bench dambreak --json` object, plus
+// "cpu_seconds": the child's CPU time (whole run, set-up included), a figure that a loaded
+// machine inflates far less than wall time.
+nlohmann::json run_point(const std::filesystem::path& exe, int threads, double voxel, int steps, double viscosity) {
+  std::ostringstream cmd;
+  cmd.precision(17);
+  cmd << '"' << exe.string() << "\" --quiet --threads " << threads << " bench dambreak --voxel " << voxel
+      << " --steps " << steps << " --viscosity " << viscosity << " --json";
+  spdlog::debug("scale: {}", cmd.str());
+  const double cpu0 = children_cpu_seconds();
+  FILE* pipe = popen(cmd.str().c_str(), "r");
+  DECANT_CHECK(pipe != nullptr, "decant scale: could not start '", cmd.str(), "'");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  DECANT_CHECK(status == 0, "decant scale: '", cmd.str(), "' failed (status ", status, "): ", out);
+  const auto line = out.find('{');
+  DECANT_CHECK(line != std::string::npos, "decant scale: '", cmd.str(), "' printed no JSON: ", out);
+  nlohmann::json j = nlohmann::json::parse(out.substr(line));
+  j["cpu_seconds"] = children_cpu_seconds() - cpu0;
+  return j;
+}
+
+struct Point {
+  double target = 0;  // requested particle count
+  double voxel = 0;
+  int threads = 1;
+  std::vector<nlohmann::json> runs;
+  std::vector<double> loads;
+  // medians
+  double particles = 0, ms = 0, ms_min = 0, ms_max = 0, us = 0, substeps = 0, iterations = 0, tolerance = 0,
+         active = 0, rss = 0, state_bpp = 0, efficiency = std::nan(""), load = 0, cpu = 0;
+};
+
+void summarize(Point& p) {
+  std::vector<double> ms, us, sub, it, act, rss, sbpp, cpu;
+  for (const auto& j : p.runs) {
+    ms.push_back(j["ms_per_step"].get<double>());
+    us.push_back(j["us_per_particle_step"].get<double>());
+    sub.push_back(j["substeps"].get<double>());
+    it.push_back(j["pressure_iterations"].get<double>());
+    act.push_back(j["active_voxels"].get<double>());
+    rss.push_back(j["peak_rss_bytes"].get<double>());
+    sbpp.push_back(j["state_bytes_per_particle"].get<double>());
+    cpu.push_back(j["cpu_seconds"].get<double>());
+  }
+  p.particles = p.runs.front()["particles"].get<double>();
+  p.tolerance = p.runs.front()["tolerance"].get<double>();
+  p.ms = median(ms);
+  p.ms_min = *std::min_element(ms.begin(), ms.end());
+  p.ms_max = *std::max_element(ms.begin(), ms.end());
+  p.us = median(us);
+  p.substeps = median(sub);
+  p.iterations = median(it);
+  p.active = median(act);
+  p.rss = median(rss);
+  p.state_bpp = median(sbpp);
+  p.load = median(p.loads);
+  p.cpu = median(cpu);
+}
+
+// Largest log-log slope of y against x between successive points (1: linear growth).
+double max_slope(const std::vector<double>& x, const std::vector<double>& y) {
+  double s = -1e30;
+  for (std::size_t i = 1; i < x.size(); ++i)
+    s = std::max(s, std::log(y[i] / y[i - 1]) / std::log(x[i] / x[i - 1]));
+  return s;
+}
+// Least-squares log-log slope over all points.
+double fit_slope(const std::vector<double>& x, const std::vector<double>& y) {
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  const double n = static_cast<double>(x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const double lx = std::log(x[i]), ly = std::log(y[i]);
+    sx += lx, sy += ly, sxx += lx * lx, sxy += lx * ly;
+  }
+  return (n * sxy - sx * sy) / (n * sxx - sx * sx);
+}
+
+int run_scale(const ScaleOptions& o) {
+  DECANT_CHECK(o.min_particles > 0 && o.max_particles >= o.min_particles,
+               "decant scale: expected 0 < --min-particles <= --max-particles, got ", o.min_particles, " and ",
+               o.max_particles);
+  std::vector<int> threads = o.threads;
+  if (threads.empty())
+    for (int t = 1; t <= tbb::info::default_concurrency(); ++t) threads.push_back(t);
+  std::sort(threads.begin(), threads.end());
+  threads.erase(std::unique(threads.begin(), threads.end()), threads.end());
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe");
+  const std::filesystem::path dir(o.out);
+  io::ensure_directory(dir);
+
+  const int np = o.max_particles > o.min_particles ? std::max(o.points, 2) : 1;
+  std::vector<Point> pts;
+  for (int k = 0; k < np; ++k) {
+    const double n = np == 1 ? o.min_particles
+                             : o.min_particles * std::pow(o.max_particles / o.min_particles, static_cast<double>(k) / (np - 1));
+    for (int t : threads) {
+      Point p;
+      p.target = n;
+      p.voxel = voxel_for(n);
+      p.threads = t;
+      pts.push_back(p);
+    }
+  }
+  spdlog::info("decant scale: {} particle counts x {} thread counts x {} repeats, {} steps each (load average {:.1f})",
+               np, threads.size(), o.repeats, o.steps, load_average());
+  for (std::size_t base = 0; base < pts.size(); base += threads.size())
+    for (int r = 0; r < o.repeats; ++r)
+      for (std::size_t k = base; k < base + threads.size(); ++k) {
+        Point& p = pts[k];
+        p.loads.push_back(load_average());
+        p.runs.push_back(run_point(exe, p.threads, p.voxel, o.steps, o.viscosity));
+        spdlog::info("  {:>8.0f} particles, {} thread(s), run {}: {:.2f} ms/step", p.runs.back()["particles"].get<double>(),
+                     p.threads, r + 1, p.runs.back()["ms_per_step"].get<double>());
+      }
+  for (Point& p : pts) summarize(p);
+  // Parallel efficiency E(T) = t(1) / (T t(T)) at the same particle count (needs a 1-thread run).
+  for (std::size_t base = 0; base < pts.size(); base += threads.size()) {
+    const Point& one = pts[base];
+    for (std::size_t k = base; k < base + threads.size(); ++k)
+      if (one.threads == 1) pts[k].efficiency = one.ms / (pts[k].threads * pts[k].ms);
+  }
+
+  // CSV.
+  io::write_file_atomically(dir / "scale.csv", [&](std::ostream& f) {
+    f << "particles,voxel_m,threads,steps,repeats,ms_per_step,ms_per_step_min,ms_per_step_max,us_per_particle_step,"
+         "substeps,pressure_iterations,pressure_tolerance,active_voxels,peak_rss_bytes,rss_bytes_per_particle,"
+         "state_bytes_per_particle,parallel_efficiency,load_average,child_cpu_seconds\n";
+    f.precision(6);
+    for (const Point& p : pts)
+      f << static_cast<long>(p.particles) << ',' << p.voxel << ',' << p.threads << ',' << o.steps << ',' << o.repeats
+        << ',' << p.ms << ',' << p.ms_min << ',' << p.ms_max << ',' << p.us << ',' << p.substeps << ','
+        << p.iterations << ',' << p.tolerance << ',' << static_cast<long>(p.active) << ','
+        << static_cast<long>(p.rss) << ',' << p.rss / p.particles << ',' << p.state_bpp << ',' << p.efficiency
+        << ',' << p.load << ',' << p.cpu << '\n';
+  });
+
+  // Plots and checks, one series per thread count.
+  io::Plot time_plot, mem_plot;
+  time_plot.title = "Dam break: time per step (pressure tolerance 1e-5)";
+  time_plot.x = {"particles", true};
+  time_plot.y = {"ms per step (median)", true};
+  time_plot.legend = io::LegendPlace::top_left;
+  mem_plot.title = "Dam break: memory per particle";
+  mem_plot.x = {"particles", true};
+  mem_plot.y = {"bytes per particle", true};
+  nlohmann::json checks = nlohmann::json::object();
+  double worst_time_slope = -1e30, worst_mem_slope = -1e30, worst_eff = 1e30;
+  for (std::size_t ti = 0; ti < threads.size(); ++ti) {
+    std::vector<double> x, ms, rss, st;
+    for (std::size_t k = ti; k < pts.size(); k += threads.size()) {
+      x.push_back(pts[k].particles);
+      ms.push_back(pts[k].ms);
+      rss.push_back(pts[k].rss / pts[k].particles);
+      st.push_back(pts[k].state_bpp);
+      if (threads[ti] == 2 && pts[k].particles >= 1e5 && std::isfinite(pts[k].efficiency))
+        worst_eff = std::min(worst_eff, pts[k].efficiency);
+    }
+    const std::string label = std::to_string(threads[ti]) + (threads[ti] == 1 ? " thread" : " threads");
+    time_plot.series.push_back({label, x, ms});
+    mem_plot.series.push_back({"peak RSS, " + label, x, rss});
+    mem_plot.series.push_back({"engine state, " + label, x, st});
+    if (x.size() >= 2) {
+      nlohmann::json c;
+      c["time_slope_max"] = max_slope(x, ms);
+      c["time_slope_fit"] = fit_slope(x, ms);
+      c["rss_per_particle_slope_max"] = max_slope(x, rss);
+      c["state_per_particle_slope_max"] = max_slope(x, st);
+      checks[label] = c;
+      worst_time_slope = std::max(worst_time_slope, c["time_slope_fit"].get<double>());
+      worst_mem_slope = std::max(worst_mem_slope, fit_slope(x, st));
+    }
+  }
+  if (!pts.empty() && np >= 2) {
+    std::vector<double> x, y;
+    for (std::size_t k = 0; k < pts.size(); k += threads.size()) {
+      x.push_back(pts[k].particles);
+      y.push_back(pts[0].ms * pts[k].particles / pts[0].particles);
+    }
+    time_plot.series.push_back({"linear (reference)", x, y, io::Rgba{150, 150, 150, 255}, io::Marker::none});
+  }
+  io::write_plot_png(dir / "scale_time.png", time_plot);
+  io::write_plot_png(dir / "scale_memory.png", mem_plot);
+
+  nlohmann::json j;
+  j["csv"] = std::filesystem::absolute(dir / "scale.csv").string();
+  j["time_plot"] = std::filesystem::absolute(dir / "scale_time.png").string();
+  j["memory_plot"] = std::filesystem::absolute(dir / "scale_memory.png").string();
+  j["steps"] = o.steps;
+  j["repeats"] = o.repeats;
+  j["viscosity"] = o.viscosity;
+  j["points"] = nlohmann::json::array();
+  for (const Point& p : pts)
+    j["points"].push_back({{"particles", static_cast<long>(p.particles)},
+                           {"threads", p.threads},
+                           {"ms_per_step", p.ms},
+                           {"us_per_particle_step", p.us},
+                           {"pressure_iterations", p.iterations},
+                           {"tolerance", p.tolerance},
+                           {"peak_rss_bytes", static_cast<long>(p.rss)},
+                           {"rss_bytes_per_particle", p.rss / p.particles},
+                           {"state_bytes_per_particle", p.state_bpp},
+                           {"parallel_efficiency", std::isfinite(p.efficiency) ? nlohmann::json(p.efficiency) : nlohmann::json()},
+                           {"load_average", p.load},
+                           {"child_cpu_seconds", p.cpu}});
+  j["checks"] = checks;
+  if (worst_time_slope > -1e30) {
+    j["time_grows_at_most_linearly"] = worst_time_slope <= 1.05;  // fitted log-log slope (5% for noise)
+    j["state_memory_per_particle_flat_or_falling"] = worst_mem_slope <= 0.05;
+  }
+  if (worst_eff < 1e30) {
+    j["efficiency_2_threads_min_at_1e5_up"] = worst_eff;
+    j["efficiency_target_met"] = worst_eff >= 0.85;
+  }
+  std::cout << j.dump(2) << std::endl;
+  return kExitOk;
+}
+
+}  // namespace
+
+void add_scale_command(Cli& cli) {
+  auto o = std::make_shared<ScaleOptions>();
+  CLI::App* app = cli.add("scale", "Scaling study on the dam break: time, iterations and memory against particles and threads",
+                          [o] { return run_scale(*o); });
+  app->add_option("--min-particles", o->min_particles, "Smallest particle count (default 1e4)")
+      ->check(CLI::Range(1e3, 1e8));
+  app->add_option("--max-particles", o->max_particles, "Largest particle count (default 1e6)")
+      ->check(CLI::Range(1e3, 1e8));
+  app->add_option("--points", o->points, "Particle counts, log-spaced (default 5)")->check(CLI::Range(1, 50));
+  app->add_option("--threads-list", o->threads, "Thread counts (default 1 .. the cores present)")
+      ->delimiter(',')
+      ->check(CLI::Range(1, 1024));
+  app->add_option("--steps", o->steps, "Steps of 1/60 s per run (medians over the steps after the first)")
+      ->check(CLI::Range(2, 100000));
+  app->add_option("--repeats", o->repeats, "Runs per point (medians)")->check(CLI::Range(1, 100));
+  app->add_option("--viscosity", o->viscosity, "Dynamic viscosity, Pa s (default 0: inviscid)")->check(CLI::Range(0.0, 1e5));
+  app->add_option("--out", o->out, "Output folder (scale.csv, scale_time.png, scale_memory.png)");
+}
+
+}  // namespace decant::cli
