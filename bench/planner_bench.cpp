@@ -6,6 +6,7 @@
 //   build/bench/decant_planner_bench --benchmark_filter=Initialization
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <memory>
 #include <random>
 
@@ -143,6 +144,22 @@ void BM_InitializationBundled(benchmark::State& state) {
 }
 BENCHMARK(BM_InitializationBundled)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1)
     ->MeasureProcessCPUTime()->UseRealTime();
+
+// Solver tolerances on the bundled scene: Args = {-log10 ftol_rel, -log10 inner_ftol_rel,
+// inner_max_evaluations, lbfgs_memory} (SolverOptions in planner/problem.h).
+void BM_InitializationBundledTolerances(benchmark::State& state) {
+  planner::PouringProblem p = bundled_problem();
+  p.solver.ftol_rel = std::pow(10.0, -static_cast<double>(state.range(0)));
+  p.solver.xtol_rel = p.solver.ftol_rel;
+  p.solver.inner_ftol_rel = std::pow(10.0, -static_cast<double>(state.range(1)));
+  p.solver.inner_max_evaluations = static_cast<int>(state.range(2));
+  p.solver.lbfgs_memory = static_cast<int>(state.range(3));
+  initialization_counters(state, p);
+}
+BENCHMARK(BM_InitializationBundledTolerances)
+    ->Args({4, 6, 100, 20})->Args({3, 6, 100, 20})->Args({4, 5, 100, 20})->Args({3, 5, 100, 20})
+    ->Args({3, 5, 50, 20})->Args({4, 6, 100, 10})
+    ->Unit(benchmark::kSecond)->Iterations(1)->MeasureProcessCPUTime()->UseRealTime();
 
 // One objective evaluation with gradient (kinematics + every initialization energy) and
 // the three constraint families on the bundled scene at a perturbed trajectory.

@@ -13,6 +13,17 @@
 // an inequality family; with positions it is the other way round. Both are supported;
 // both kinds of limit are checked and reported either way.
 //
+// Decision (issue 6 asks for position limits as bounds and velocity limits as inequality
+// constraints): increments stay the default. The issue's point is that neither limit may
+// be a mere penalty, and both are hard here: velocity limits hold at every iterate (bounds)
+// and position limits are an inequality family whose NLopt feasibility implies the true
+// limits (constraints.h), checked per row on the result. Box bounds exist in only one of
+// the two coordinate systems, and the positions' chain-Laplacian conditioning is what
+// breaks the time budget: on the bundled scene the positions run ended 0.37 m from the
+// hint target after 913 evaluations (out of reach, no pass 2) where increments reach it
+// to 5 mm in 305 (bench/planner_bench.cpp, BM_InitializationBundled/2 vs /0).
+// `decant plan --parameterization positions` keeps the issue's literal form available.
+//
 // Hard requirements (NLopt inequality families, constraints.h): velocity or position
 // limits (whichever is not a bound), clearance from static obstacles, clearance between
 // spheres. Soft terms (energies): whatever was added (add_energy), e.g. the initial

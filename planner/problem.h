@@ -50,7 +50,8 @@ struct SolverOptions {
   double xtol_rel = 1e-4;          // AUGLAG: relative change of x between outer iterations
   double inner_ftol_rel = 1e-6;    // L-BFGS sub-problem
   int inner_max_evaluations = 100; // per sub-problem
-  int lbfgs_memory = 20;           // L-BFGS vector storage
+  int lbfgs_memory = 10;           // L-BFGS vector storage (20: same evaluations per
+                                   // sub-problem on the bundled scene, one more sub-problem)
   int constraint_blocks = 4;       // NLopt sees each constraint family as this many
                                    // aggregated constraints over consecutive row blocks
 };

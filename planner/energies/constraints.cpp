@@ -35,18 +35,22 @@ void ConstraintFamily::aggregate(const TrajectoryKinematics& kin, int blocks, do
     prev_.setZero(d, n);
   }
   const double beta = buffer_;
+  scales_.resize(m);
+  for (int j = 0; j < m; ++j) scales_[j] = scale(kin, j);
   tbb::parallel_for(tbb::blocked_range<int>(1, n, 32), [&](const tbb::blocked_range<int>& r) {
     std::array<double, kMaxDofs> go{}, gp{};
+    std::vector<double> values(m);  // one row's constraints (one allocation per chunk)
     for (int i = r.begin(); i < r.end(); ++i) {
       double sum = 0.0;
       if (want_grad) {
         own_.col(i).setZero();
         prev_.col(i).setZero();
       }
+      row_values(kin, i, values.data());
       for (int j = 0; j < m; ++j) {
-        const double g = value(kin, i, j);
+        const double g = values[j];
         if (g == kNone) continue;
-        const double s = scale(kin, j);
+        const double s = scales_[j];
         const double gh = g / s + beta;  // tightened, normalized
         if (!(gh > 0)) continue;
         double slope;  // d huber / d gh
@@ -95,17 +99,23 @@ Violation ConstraintFamily::worst(const TrajectoryKinematics& kin, int first, in
   std::vector<double> best(n, kNone);
   std::vector<int> which(n, -1);
   tbb::parallel_for(tbb::blocked_range<int>(first, n, 32), [&](const tbb::blocked_range<int>& r) {
-    for (int i = r.begin(); i < r.end(); ++i)
-      for (int j = 0; j < m; ++j) {
-        const double g = value(kin, i, j);
-        if (g > best[i]) best[i] = g, which[i] = j;
-      }
+    std::vector<double> values(m);
+    for (int i = r.begin(); i < r.end(); ++i) {
+      row_values(kin, i, values.data());
+      for (int j = 0; j < m; ++j)
+        if (values[j] > best[i]) best[i] = values[j], which[i] = j;
+    }
   });
   Violation v;
   for (int i = first; i < n; ++i)
     if (which[i] >= 0 && best[i] > v.amount) v.amount = best[i], v.step = i;
   if (v.step >= 0) v.where = describe(kin, which[v.step]);
   return v;
+}
+
+void ConstraintFamily::row_values(const TrajectoryKinematics& kin, int i, double* out) const {
+  const int m = count(kin);
+  for (int j = 0; j < m; ++j) out[j] = value(kin, i, j);
 }
 
 // --- velocity -----------------------------------------------------------------------------
@@ -165,6 +175,14 @@ double ObstacleClearance::value(const TrajectoryKinematics& kin, int i, int j) c
   if (!kin.sphere_moves(j)) return kNone;  // see TrajectoryKinematics::sphere_moves
   return pb.safety_margin + pb.spheres.spheres[j].radius - kin.distance(i, j);
 }
+void ObstacleClearance::row_values(const TrajectoryKinematics& kin, int i, double* out) const {
+  const PouringProblem& pb = kin.problem();
+  const int m = count(kin);
+  for (int j = 0; j < m; ++j)
+    out[j] = kin.sphere_moves(j)
+                 ? pb.safety_margin + pb.spheres.spheres[j].radius - kin.distance(i, j)
+                 : kNone;
+}
 void ObstacleClearance::gradient(const TrajectoryKinematics& kin, int i, int j, double* own,
                                  double*) const {
   Eigen::Vector3d g;
@@ -188,6 +206,16 @@ double SelfClearance::value(const TrajectoryKinematics& kin, int i, int j) const
   const auto [a, b] = pb.spheres.self_pairs[j];
   return pb.safety_margin + pb.spheres.spheres[a].radius + pb.spheres.spheres[b].radius -
          (kin.centre(i, a) - kin.centre(i, b)).norm();
+}
+void SelfClearance::row_values(const TrajectoryKinematics& kin, int i, double* out) const {
+  const PouringProblem& pb = kin.problem();
+  const auto& sp = pb.spheres.spheres;
+  const auto& pairs = pb.spheres.self_pairs;
+  for (std::size_t j = 0; j < pairs.size(); ++j) {
+    const auto [a, b] = pairs[j];
+    out[j] = pb.safety_margin + sp[a].radius + sp[b].radius -
+             (kin.centre(i, a) - kin.centre(i, b)).norm();
+  }
 }
 void SelfClearance::gradient(const TrajectoryKinematics& kin, int i, int j, double* own,
                              double*) const {

@@ -71,10 +71,15 @@ class ConstraintFamily {
   virtual void gradient(const TrajectoryKinematics& kin, int i, int j, double* own,
                         double* prev) const = 0;
   virtual std::string describe(const TrajectoryKinematics& kin, int j) const = 0;
+  // value() of every constraint of row i into out (count() entries). The default calls
+  // value(); families with many constraints per row override it with one tight loop (the
+  // self pairs: ~10^5 virtual calls per evaluation otherwise).
+  virtual void row_values(const TrajectoryKinematics& kin, int i, double* out) const;
 
  private:
   std::string name_, unit_;
   double unit_scale_, buffer_;
+  mutable std::vector<double> scales_;  // scale(j), refreshed by aggregate()
   // Scratch per row: Σ huber and its gradients (own, prev), sized on first use.
   mutable std::vector<double> value_;
   mutable Eigen::MatrixXd own_, prev_;  // D x N (a row's gradient is a contiguous column)
@@ -111,6 +116,7 @@ class ObstacleClearance final : public ConstraintFamily {
  public:
   ObstacleClearance();
  protected:
+  void row_values(const TrajectoryKinematics& kin, int i, double* out) const override;
   int count(const TrajectoryKinematics& kin) const override;
   double value(const TrajectoryKinematics& kin, int i, int j) const override;
   void gradient(const TrajectoryKinematics& kin, int i, int j, double* own, double* prev) const override;
@@ -122,6 +128,7 @@ class SelfClearance final : public ConstraintFamily {
  public:
   SelfClearance();
  protected:
+  void row_values(const TrajectoryKinematics& kin, int i, double* out) const override;
   int count(const TrajectoryKinematics& kin) const override;
   double value(const TrajectoryKinematics& kin, int i, int j) const override;
   void gradient(const TrajectoryKinematics& kin, int i, int j, double* own, double* prev) const override;
