@@ -54,3 +54,23 @@ TEST(Cli, InfoHonoursThreads) {
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("\"requested\": 1"), std::string::npos) << r.out;
 }
+
+// `decant bench dambreak --json` reports the viscous solve (issue 4): iterations > 0 and a
+// final residual within the solver's tolerance (1e-6) when mu > 0, zero iterations when
+// mu = 0 (the node is skipped). Voxel 0.08 m (~13k particles), 3 steps: a contract check,
+// not a timing.
+TEST(Cli, BenchDambreakReportsViscosity) {
+  auto field = [](const std::string& out, const std::string& key) {
+    const std::size_t at = out.find("\"" + key + "\":");
+    EXPECT_NE(at, std::string::npos) << key << " missing from:\n" << out;
+    return at == std::string::npos ? -1.0 : std::stod(out.substr(at + key.size() + 3));
+  };
+  auto viscous = run_decant("--threads 2 --quiet bench dambreak --voxel 0.08 --steps 3 --viscosity 0.5 --json");
+  ASSERT_EQ(viscous.code, 0) << viscous.out;
+  EXPECT_GT(field(viscous.out, "viscosity_iterations"), 0);
+  EXPECT_LE(field(viscous.out, "viscosity_residual"), 1e-6);
+  EXPECT_EQ(field(viscous.out, "viscosity_tolerance"), 1e-6);
+  auto inviscid = run_decant("--threads 2 --quiet bench dambreak --voxel 0.08 --steps 3 --viscosity 0 --json");
+  ASSERT_EQ(inviscid.code, 0) << inviscid.out;
+  EXPECT_EQ(field(inviscid.out, "viscosity_iterations"), 0);
+}
