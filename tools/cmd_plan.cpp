@@ -45,6 +45,8 @@ nlohmann::json summary_of(const planner::InitializationResult& r, const PlanOpti
                           {"seconds_per_evaluation", s.seconds_per_evaluation},
                           {"outer_iterations", s.iterations.empty() ? 0 : s.iterations.back().outer},
                           {"opening_distance_m", e.opening_distance},
+                          {"hint_distance_m", e.hint_distance},
+                          {"height_m", e.height},
                           {"axis_tilt_deg", e.axis_tilt_deg}};
   };
   passes.push_back(pass(r.pass1, r.pass1_end));
@@ -85,7 +87,9 @@ int run_initialization(const PlanOptions& o) {
   } else {
     spdlog::error("plan: {}", r.infeasible);
   }
-  std::cout << summary_of(r, o).dump(2) << std::endl;
+  nlohmann::json summary = summary_of(r, o);
+  summary["hint_height_m"] = problem.hint_height;  // c_hint's target above c_Os0
+  std::cout << summary.dump(2) << std::endl;
   return r.feasible ? kExitOk : kExitFailure;
 }
 
