@@ -3,15 +3,19 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <cmath>
+#include <iostream>
 #include <memory>
 #include <random>
 
+#include "kernels/triangle_mesh.h"
 #include "planner/energies/constraints.h"
 #include "planner/energies/obstacle.h"
 #include "planner/energies/pouring.h"
 #include "planner/energies/smooth.h"
 #include "planner/energies/trajectory_kinematics.h"
 #include "planner/optimizer.h"
+#include "planner/vdb_distance_field.h"
 #include "tests/planner/toy_problem.h"
 
 namespace decant::planner {
@@ -229,6 +233,59 @@ TEST_P(Parameterizations, ObjectiveGradientInVariables) {
 
 INSTANTIATE_TEST_SUITE_P(Both, Parameterizations,
                          ::testing::Values(Parameterization::Increments, Parameterization::Positions));
+
+// TrajectoryKinematics' bounded distance queries (trajectory_kinematics.h): exact wherever
+// an energy or constraint can use the distance, a lower bound elsewhere.
+TEST(KinematicsBound, ExactNearObstaclesLowerBoundElsewhere) {
+  PouringProblem p = testing::toy_problem(2.0, 0.01, 1.0);  // N = 201
+  // A smooth sweep: consecutive rows are millimetres apart, so the bound is used.
+  Eigen::MatrixXd q(p.steps(), p.dofs());
+  for (int i = 0; i < q.rows(); ++i)
+    for (int j = 0; j < q.cols(); ++j)
+      q(i, j) = p.q1[j] + (i == 0 ? 0.0 : 0.6 * std::sin(6.0 * i / q.rows() + j));
+  // A 0.3 m cube whose top face is 2 mm inside the last sphere's threshold at row 100.
+  const int k_last = static_cast<int>(p.spheres.spheres.size()) - 1;
+  Eigen::Vector3d c;
+  {
+    TrajectoryKinematics k0(p);  // no field yet
+    k0.compute(q);
+    c = k0.centre(100, k_last);
+  }
+  const double top = c.z() - p.spheres.spheres[k_last].radius - p.safety_margin - 0.002;
+  kernels::TriangleMesh box = kernels::box_mesh(Eigen::Vector3d(0.3, 0.3, 0.3));
+  for (auto& v : box.vertices) v += Eigen::Vector3d(c.x(), c.y(), top - 0.15);
+  VdbDistanceField::Options o;
+  o.voxel_size = 0.01;
+  o.max_distance = 0.2;
+  p.field = std::make_shared<VdbDistanceField>(box, o);
+  TrajectoryKinematics kin(p);
+  kin.compute(q);
+  int near = 0, bounded = 0, checked = 0;
+  for (int i = 0; i < kin.steps(); ++i)
+    for (int k = 0; k < kin.spheres(); ++k) {
+      if (!kin.sphere_moves(k)) continue;
+      const double exact = p.field->distance(kin.centre(i, k));
+      const double got = kin.distance(i, k);
+      const double threshold =
+          p.spheres.spheres[k].radius + p.safety_margin + TrajectoryKinematics::kExactBand;
+      ++checked;
+      // Tolerances: 1e-12 m where exact (the same query), none for the bound (≤ exact).
+      EXPECT_LE(got, exact + 1e-12) << "row " << i << " sphere " << k;
+      if (exact < threshold) {
+        ++near;
+        EXPECT_NEAR(got, exact, 1e-12) << "row " << i << " sphere " << k;
+      }
+      if (got < exact - 1e-12) {
+        ++bounded;
+        EXPECT_GT(got, threshold) << "a bound below the threshold: row " << i << " sphere " << k;
+      }
+    }
+  std::cout << checked << " sphere-rows, " << near << " near an obstacle, " << bounded
+            << " bounded, " << kin.field_queries() << " field queries\n";
+  EXPECT_GT(near, 0);     // the sweep brings spheres near the box
+  EXPECT_GT(bounded, 0);  // and the bound spares queries elsewhere
+  EXPECT_LT(kin.field_queries(), checked);
+}
 
 }  // namespace
 }  // namespace decant::planner
