@@ -107,7 +107,8 @@ struct Point {
   std::vector<double> loads;
   // medians
   double particles = 0, ms = 0, ms_min = 0, ms_max = 0, us = 0, substeps = 0, iterations = 0, tolerance = 0,
-         active = 0, rss = 0, state_bpp = 0, efficiency = std::nan(""), load = 0, cpu = 0;
+         active = 0, rss = 0, state_bpp = 0, efficiency = std::nan(""), load = 0, cpu = 0,
+         cpu_efficiency = std::nan("");
 };
 
 void summarize(Point& p) {
@@ -197,21 +198,27 @@ int run_scale(const ScaleOptions& o) {
   for (std::size_t base = 0; base < pts.size(); base += threads.size()) {
     const Point& one = pts[base];
     for (std::size_t k = base; k < base + threads.size(); ++k)
-      if (one.threads == 1) pts[k].efficiency = one.ms / (pts[k].threads * pts[k].ms);
+      if (one.threads == 1) {
+        pts[k].efficiency = one.ms / (pts[k].threads * pts[k].ms);
+        // The work inflation of T threads (CPU time of 1 thread over that of T): what the
+        // wall-clock efficiency would be on idle cores. On a loaded machine a second thread
+        // gets no second core, so the wall figure says little; this one still does.
+        pts[k].cpu_efficiency = one.cpu / pts[k].cpu;
+      }
   }
 
   // CSV.
   io::write_file_atomically(dir / "scale.csv", [&](std::ostream& f) {
     f << "particles,voxel_m,threads,steps,repeats,ms_per_step,ms_per_step_min,ms_per_step_max,us_per_particle_step,"
          "substeps,pressure_iterations,pressure_tolerance,active_voxels,peak_rss_bytes,rss_bytes_per_particle,"
-         "state_bytes_per_particle,parallel_efficiency,load_average,child_cpu_seconds\n";
+         "state_bytes_per_particle,parallel_efficiency,load_average,child_cpu_seconds,cpu_efficiency\n";
     f.precision(6);
     for (const Point& p : pts)
       f << static_cast<long>(p.particles) << ',' << p.voxel << ',' << p.threads << ',' << o.steps << ',' << o.repeats
         << ',' << p.ms << ',' << p.ms_min << ',' << p.ms_max << ',' << p.us << ',' << p.substeps << ','
         << p.iterations << ',' << p.tolerance << ',' << static_cast<long>(p.active) << ','
         << static_cast<long>(p.rss) << ',' << p.rss / p.particles << ',' << p.state_bpp << ',' << p.efficiency
-        << ',' << p.load << ',' << p.cpu << '\n';
+        << ',' << p.load << ',' << p.cpu << ',' << p.cpu_efficiency << '\n';
   });
 
   // Plots and checks, one series per thread count.
@@ -281,7 +288,8 @@ int run_scale(const ScaleOptions& o) {
                            {"state_bytes_per_particle", p.state_bpp},
                            {"parallel_efficiency", std::isfinite(p.efficiency) ? nlohmann::json(p.efficiency) : nlohmann::json()},
                            {"load_average", p.load},
-                           {"child_cpu_seconds", p.cpu}});
+                           {"child_cpu_seconds", p.cpu},
+                           {"cpu_efficiency", std::isfinite(p.cpu_efficiency) ? nlohmann::json(p.cpu_efficiency) : nlohmann::json()}});
   j["checks"] = checks;
   if (worst_time_slope > -1e30) {
     j["time_grows_at_most_linearly"] = worst_time_slope <= 1.05;  // fitted log-log slope (5% for noise)

@@ -3,6 +3,7 @@ decant_add_test_executable(decant_tools_tests
     cli_test.cpp
     scene_cli_test.cpp
     plan_cli_test.cpp
+    scale_cli_test.cpp
     bad_input_cli_test.cpp
     plan_resume_test.cpp
   LIBS decant_io)
