@@ -2,6 +2,7 @@
 #include "io/urdf_loader.h"
 
 #include <console_bridge/console.h>
+#include <tinyxml.h>
 #include <spdlog/spdlog.h>
 #include <urdf_model/model.h>
 #include <urdf_parser/urdf_parser.h>
@@ -56,7 +57,61 @@ class CaptureErrors : public console_bridge::OutputHandler {
   std::string errors;
 };
 
+// The tree check urdfdom makes only after building its link graph, made first: urdfdom's
+// failure path there leaks the half-built graph (shared_ptr cycles; found by
+// bench/fuzz/fuzz_urdf: "parent link [..] of joint [..] not found"), which matters in a
+// long-lived process (the C API). Returns the first problem, or "" for urdfdom to parse.
+std::string tree_problem(const std::string& xml) {
+  TiXmlDocument doc;
+  doc.Parse(xml.c_str());
+  if (doc.Error())
+    return "XML error at line " + std::to_string(doc.ErrorRow()) + ", column " + std::to_string(doc.ErrorCol()) +
+           ": " + doc.ErrorDesc();
+  const TiXmlElement* robot = doc.FirstChildElement("robot");
+  if (!robot) return "no <robot> element";
+  std::map<std::string, int> links;  // name -> parents
+  std::multimap<std::string, std::string> children;
+  for (const TiXmlElement* l = robot->FirstChildElement("link"); l; l = l->NextSiblingElement("link")) {
+    const char* name = l->Attribute("name");
+    if (!name) return "a <link> without a name";
+    if (!links.emplace(name, 0).second) return "link '" + std::string(name) + "' defined twice";
+  }
+  if (links.empty()) return "no <link> elements";
+  for (const TiXmlElement* j = robot->FirstChildElement("joint"); j; j = j->NextSiblingElement("joint")) {
+    const char* jn = j->Attribute("name");
+    const std::string name = jn ? jn : "?";
+    const TiXmlElement* parent = j->FirstChildElement("parent");
+    const TiXmlElement* child = j->FirstChildElement("child");
+    const char* pl = parent ? parent->Attribute("link") : nullptr;
+    const char* cl = child ? child->Attribute("link") : nullptr;
+    if (!pl || !cl) return "joint [" + name + "] is missing <parent link=...> or <child link=...>";
+    if (!links.count(pl)) return "joint [" + name + "]: parent link [" + pl + "] is not a <link> of the robot";
+    if (!links.count(cl)) return "joint [" + name + "]: child link [" + cl + "] is not a <link> of the robot";
+    if (std::string(pl) == cl) return "joint [" + name + "]: link [" + pl + "] is its own parent";
+    if (++links[cl] > 1) return "link [" + std::string(cl) + "] has more than one parent joint";
+    children.emplace(pl, cl);
+  }
+  std::string root;
+  int roots = 0;
+  for (const auto& [n, parents] : links)
+    if (parents == 0) {
+      ++roots;
+      root = n;
+    }
+  if (roots != 1) return std::to_string(roots) + " root links (links without a parent joint); expected 1";
+  std::size_t reached = 0;  // every link below the root: no cycle apart from it
+  for (std::deque<std::string> q{root}; !q.empty(); q.pop_front(), ++reached) {
+    auto [b, e] = children.equal_range(q.front());
+    for (auto it = b; it != e; ++it) q.push_back(it->second);
+    if (reached > links.size()) break;
+  }
+  if (reached != links.size()) return "the joints form a cycle (not every link hangs below the root link)";
+  return "";
+}
+
 urdf::ModelInterfaceSharedPtr parse_urdf_text(const std::string& xml, std::string& errors) {
+  errors = tree_problem(xml);
+  if (!errors.empty()) return nullptr;
   static std::mutex m;
   std::lock_guard lock(m);
   CaptureErrors capture;

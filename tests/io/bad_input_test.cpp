@@ -131,6 +131,17 @@ std::vector<Case> cases() {
       {"UrdfNoLinks", Load::Urdf, {{"r.urdf", "<robot name=\"x\"></robot>"}}, {"not a valid URDF", "link"}},
       {"UrdfJointToMissingLink", Load::Urdf,
        {{"r.urdf", urdf("", R"(<link name="c"/>)")}}, {"not a valid URDF", "b"}},
+      // Found by bench/fuzz/fuzz_urdf: urdfdom leaked its half-built tree on these.
+      {"UrdfJointFromMissingLink", Load::Urdf,
+       {{"r.urdf", R"(<robot name="x"><link name="a"/><link name="b"/><joint name="j" type="fixed"><parent link="zz"/><child link="b"/></joint></robot>)"}},
+       {"not a valid URDF", "joint [j]: parent link [zz] is not a <link>"}},
+      {"UrdfJointCycle", Load::Urdf,
+       {{"r.urdf", R"(<robot name="x"><link name="a"/><link name="b"/><link name="c"/>)"
+                   R"(<joint name="j1" type="fixed"><parent link="b"/><child link="c"/></joint>)"
+                   R"(<joint name="j2" type="fixed"><parent link="c"/><child link="b"/></joint></robot>)"}},
+       {"not a valid URDF", "the joints form a cycle"}},
+      {"UrdfTwoRoots", Load::Urdf,
+       {{"r.urdf", R"(<robot name="x"><link name="a"/><link name="b"/></robot>)"}}, {"not a valid URDF", "2 root links"}},
       {"UrdfJointWithoutParent", Load::Urdf,
        {{"r.urdf", R"(<robot name="x"><link name="a"/><link name="b"/><joint name="j" type="fixed"><child link="b"/></joint></robot>)"}},
        {"not a valid URDF", "j"}},
