@@ -45,7 +45,7 @@ nlohmann::json plan_to_json(const planner::PlanResult& r) {
   j["iterations"] = nlohmann::json::array();
   for (const auto& it : r.iterations) j["iterations"].push_back(iteration_to_json(it));
   if (!r.iterations.empty() && r.iterations.back().simulated)
-    j["final"] = {{"outcome", outcome_to_json(r.final_outcome)}, {"iteration", r.iterations.back().k}};
+    j["final"] = {{"outcome", outcome_to_json(r.final_outcome)}, {"iteration", r.final_k > 0 ? r.final_k : r.iterations.back().k}};
   else
     j["final"] = nlohmann::json();
   return j;

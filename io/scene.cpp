@@ -655,7 +655,7 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
     const std::string p = "/planner";
     if (r.object(*pl, p)) {
       r.known_fields(*pl, p, {"hint_weight_pass1", "hint_weight_pass2", "window", "fit_epsilon",
-                              "max_iterations", "stop_epsilon", "safety_margin"});
+                              "max_iterations", "stop_epsilon", "safety_margin", "trust_weight"});
       auto& q = sc.planner;
       q.hint_weight_pass1 = r.number(*pl, p, "hint_weight_pass1", q.hint_weight_pass1, non_negative, "a weight w >= 0");
       q.hint_weight_pass2 = r.number(*pl, p, "hint_weight_pass2", q.hint_weight_pass2, non_negative, "a weight w >= 0");
@@ -666,6 +666,7 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
                                                     [](long v) { return v >= 0 && v <= 1000; }, "an integer 0..1000"));
       q.stop_epsilon = r.number(*pl, p, "stop_epsilon", q.stop_epsilon, positive, "a stopping threshold > 0 (rad)");
       q.safety_margin = r.number(*pl, p, "safety_margin", q.safety_margin, non_negative, "a margin >= 0 (m)");
+      q.trust_weight = r.number(*pl, p, "trust_weight", q.trust_weight, non_negative, "a weight w >= 0 (1/rad²)");
     }
   }
 
@@ -775,7 +776,7 @@ std::string describe_scene(const Scene& s) {
                {"steps", static_cast<long>(std::lround(s.time.duration / s.time.dt)) + 1}};
   j["planner"] = {{"hint_weight_pass1", s.planner.hint_weight_pass1}, {"hint_weight_pass2", s.planner.hint_weight_pass2},
                   {"window", s.planner.window}, {"fit_epsilon", s.planner.fit_epsilon},
-                  {"max_iterations", s.planner.max_iterations}, {"stop_epsilon", s.planner.stop_epsilon},
+                  {"max_iterations", s.planner.max_iterations}, {"stop_epsilon", s.planner.stop_epsilon}, {"trust_weight", s.planner.trust_weight},
                   {"safety_margin", s.planner.safety_margin}};
   j["outputs"] = {{"directory", s.outputs.directory.string()}, {"frames", s.outputs.frames},
                   {"frame_every", s.outputs.frame_every}, {"trajectory", s.outputs.trajectory}};

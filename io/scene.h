@@ -125,6 +125,7 @@ struct PlannerSpec {
   int max_iterations = 10;         // refinement iterations of Algorithm 1
   double stop_epsilon = 1e-3;      // stop when ‖Q_C(k-1) − Q_C(k)‖ < this (rad)
   double safety_margin = 0.01;     // ε of c_obs (m)
+  double trust_weight = 0.0;       // w of c_trust around Q_C(k-1) in refinement (planner/energies/trust_region.h); 0: the paper
 };
 
 struct OutputSpec {

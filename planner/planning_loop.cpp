@@ -1,4 +1,5 @@
 #include "planner/planning_loop.h"
+#include "planner/energies/trust_region.h"
 
 #include <sys/resource.h>
 #include <tbb/blocked_range.h>
@@ -261,6 +262,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     TrajectoryOptimizer opt(problem);
     add_initialization_energies(opt, problem, /*hint_weight=*/0.0);
     opt.add_energy(std::move(guide));
+    if (options.trust_weight > 0) opt.add_energy(std::make_unique<TrustRegionEnergy>(current.q, options.trust_weight));
     if (options.progress) options.progress({"iteration " + std::to_string(k) + ": optimize", 0, 1});
     SolveOutcome solved = opt.solve(current, "iteration " + std::to_string(k));
     it.optimize_seconds = seconds_since(tw);
@@ -290,6 +292,24 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
   }
   out.final_trajectory = current;
   out.final_outcome = out.iterations.back().pass.outcome;
+  // The plan hands back the best trajectory it simulated (most liquid in the target), not
+  // merely the last: c_guide*'s rigid-curve model can lead an iteration astray (it does not
+  // see liquid that stops pouring), and a run must never return a pour worse than one it had.
+  {
+    const LoopIteration* best = nullptr;
+    for (const LoopIteration& it : out.iterations)
+      if (it.simulated && it.solve.feasible && (!best || it.pass.outcome.in_target > best->pass.outcome.in_target))
+        best = &it;
+    if (best && best->pass.outcome.in_target > out.final_outcome.in_target) {
+      spdlog::info("plan: the final trajectory is iteration {}'s ({:.1f}% in the target; the last iteration's {:.1f}%)",
+                   best->k, 100 * best->pass.outcome.in_target, 100 * out.final_outcome.in_target);
+      out.final_trajectory = best->trajectory;
+      out.final_outcome = best->pass.outcome;
+      out.final_k = best->k;
+    } else if (!out.iterations.empty()) {
+      out.final_k = out.iterations.back().k;
+    }
+  }
   if (out.infeasible.empty()) out.feasible = true;
   out.seconds = seconds_since(t_start);
   return out;

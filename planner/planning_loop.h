@@ -69,6 +69,7 @@ struct LoopOptions {
   int max_iterations = 8;          // refinement iterations (k ≥ 3) at most
   double stop_delta = 0.01;        // ‖ΔQ‖ (rad, RMS over rows) that ends the loop
   double guide_weight = 1.0;       // weight of c_guide*
+  double trust_weight = 0.0;       // weight of c_trust around Q_C(k−1) (energies/trust_region.h); 0: the paper
   StreamlineParams streamline;     // K, ε; dt and gravity are taken from the setup
   const std::atomic<bool>* cancel = nullptr;              // polled every simulation step
   std::function<void(const PassProgress&)> progress;      // called from the caller's thread
@@ -104,8 +105,9 @@ struct LoopIteration {
 
 struct PlanResult {
   std::vector<LoopIteration> iterations;
-  Trajectory final_trajectory;
+  Trajectory final_trajectory;          // the simulated iteration with the most liquid in the target
   Outcome final_outcome;
+  int final_k = 0;                      // which iteration that is
   bool converged = false;
   bool feasible = false;
   std::string infeasible;               // why not, when not feasible

@@ -440,6 +440,7 @@ extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene
     planner::LoopOptions lo;
     lo.max_iterations = o.init_only ? 0 : (o.max_iterations >= 0 ? o.max_iterations : sc.planner.max_iterations);
     lo.stop_delta = sc.planner.stop_epsilon;
+    lo.trust_weight = sc.planner.trust_weight;
     lo.streamline.window = sc.planner.window;
     lo.streamline.epsilon = sc.planner.fit_epsilon;
     std::atomic<bool> cancel{false};

@@ -175,6 +175,7 @@ int run_full_plan(const FullPlanOptions& options) {
   planner::LoopOptions lo;
   lo.max_iterations = o.max_iterations >= 0 ? o.max_iterations : scene.planner.max_iterations;
   lo.stop_delta = scene.planner.stop_epsilon;
+  lo.trust_weight = scene.planner.trust_weight;
   lo.streamline.window = scene.planner.window;
   lo.streamline.epsilon = scene.planner.fit_epsilon;
   lo.streamline.dt = scene.time.dt;

@@ -15,3 +15,5 @@ target_link_libraries(decant_io_tests PRIVATE urdfdom::urdfdom_model)
 target_sources(decant_io_tests PRIVATE scene_to_problem_test.cpp)
 # Reliability (issue 10): one case per bad-input defect, the memory budget.
 target_sources(decant_io_tests PRIVATE bad_input_test.cpp)
+# Planning loop (issue 7): refinement on a real scene.
+target_sources(decant_io_tests PRIVATE refinement_scene_test.cpp)
