@@ -85,6 +85,19 @@ int main(int argc, char** argv) {
     planner::LoopOptions options;
     options.on_frame = [&](int, const engine::Frame& f) {
       ms.push_back(1e3 * f.stats.seconds);
+      if (where && f.stats.max_speed > 4.0) {  // the fastest particle, when something runs away
+        std::size_t k = 0;
+        for (std::size_t j = 0; j < f.velocity.size(); ++j)
+          if (f.velocity[j].x * f.velocity[j].x + f.velocity[j].y * f.velocity[j].y + f.velocity[j].z * f.velocity[j].z >
+              f.velocity[k].x * f.velocity[k].x + f.velocity[k].y * f.velocity[k].y + f.velocity[k].z * f.velocity[k].z)
+            k = j;
+        const auto& p = f.position[k];
+        const auto& v = f.velocity[k];
+        const Eigen::Vector3d w(p.x, p.y, p.z);
+        const Eigen::Vector3d xs = f.solid_pose.at(liquid.source_solid).to_local(w), xt = liquid.target_pose.to_local(w);
+        std::printf("       step %d fastest #%zu at (%.3f %.3f %.3f) v (%.1f %.1f %.1f); source frame (%.3f %.3f %.3f), target frame (%.3f %.3f %.3f)\n",
+                    f.step + 1, k, p.x, p.y, p.z, v.x, v.y, v.z, xs.x(), xs.y(), xs.z(), xt.x(), xt.y(), xt.z());
+      }
       if ((f.step + 1) % every != 0) return;
       const planner::Outcome o = planner::classify_outcome(liquid, f.position, f.solid_pose.at(liquid.source_solid));
       // Tilt: the container axis's angle from straight up (90° horizontal, > 90° opening down).

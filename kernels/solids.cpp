@@ -248,6 +248,22 @@ std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec
               if (sample_with(set, smp, xk, false, 0.0).phi < 0) {
                 x = x0 + (x - x0) * (static_cast<double>(k - 1) / n);  // last point outside
                 moved = true;
+                // The particle was heading into the solid it hit: remove that part of its
+                // velocity (relative to the solid) too. Otherwise a particle stopped here
+                // every substep keeps its velocity into the wall, which the grid feeds
+                // back (P2G, then G2P) and gravity grows without bound (seen: a particle
+                // resting on a glass's rim reached 82 m/s in 20 steps, then 3e4 m/s).
+                const SolidSample sn = sample_with(set, smp, xk, true, 0.0);
+                if (sn.normal.squaredNorm() > 0) {
+                  Eigen::Vector3d v(vel[i].x, vel[i].y, vel[i].z);
+                  const Eigen::Vector3d vs = sn.solid >= 0 ? set.solids[static_cast<std::size_t>(sn.solid)].velocity_at(x)
+                                                           : Eigen::Vector3d::Zero();
+                  const double vn = (v - vs).dot(sn.normal);
+                  if (vn < 0) {
+                    v -= vn * sn.normal;
+                    vel[i] = {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
+                  }
+                }
                 break;
               }
             }
