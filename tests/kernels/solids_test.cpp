@@ -100,3 +100,33 @@ TEST(PushOut, OutOfWallsAndLevelSets) {
   EXPECT_EQ(pos[1].z, 0.5f);  // untouched
   EXPECT_EQ(vel[1].z, -1.0f);
 }
+
+// A particle whose substep path crosses into a thin level-set wall is moved back to the
+// last sampled point outside it — and the part of its velocity into the wall is removed
+// (relative to the wall's own velocity), the tangential part kept. Without the velocity
+// correction a particle stopped there every substep keeps heading into the wall, the grid
+// feeds that velocity back, and gravity grows it without bound (a glass rim in a pour).
+// The wall is a plate |z − 0.5| < 0.002 m sampled at 0.5 mm: its normal is +z within
+// float round-off, so velocities are checked to 1e-5 m/s.
+TEST(PushOut, PathIntoAThinWallStopsAndLosesTheNormalVelocity) {
+  auto plate = LevelSet::from_function([](const Eigen::Vector3d& x) { return std::abs(x.z() - 0.5) - 0.002; },
+                                       Eigen::Vector3d(-0.1, -0.1, 0.45), Eigen::Vector3d(0.1, 0.1, 0.55), 0.0005);
+  for (const double wall_speed : {0.0, 0.3}) {
+    RigidMotion motion;
+    motion.begin = Pose{};
+    motion.end = Pose{};
+    motion.end.translation = Eigen::Vector3d(0, 0, wall_speed * 0.01);
+    motion.dt = 0.01;
+    SolidSet set;
+    set.solids.push_back(SolidInstance::make(*plate, motion, 0.0));
+    // From 1 cm above the plate's top face to 1 mm below its bottom face (past it).
+    std::vector<Vec3f> previous{{0.0f, 0.0f, 0.512f}};
+    std::vector<Vec3f> pos{{0.01f, 0.0f, 0.497f}};
+    std::vector<Vec3f> vel{{0.2f, 0.0f, -1.5f}};
+    EXPECT_EQ(push_out_of_solids(set, 1e-4, pos, vel, false, previous, 0.0005), 0u);
+    EXPECT_GE(pos[0].z, 0.502f - 1e-4f) << "stopped on the plate's top side";
+    EXPECT_LT(pos[0].z, 0.512f);
+    EXPECT_NEAR(vel[0].z, wall_speed, 1e-5) << "normal velocity relative to the wall removed";
+    EXPECT_NEAR(vel[0].x, 0.2f, 1e-5) << "tangential velocity kept";
+  }
+}
