@@ -25,6 +25,13 @@ if(DECANT_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+# GCC 12 at -O3 with sanitizers warns "may be used uninitialized" inside libstdc++'s
+# std::regex and std::function (a known false positive: the instrumentation hides the
+# initialisation from its flow analysis); with -Werror that stopped the ASan build in
+# io/vdb_frames.cpp. Only the sanitizer builds drop that one warning.
+if((DECANT_SANITIZE OR DECANT_TSAN) AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(decant_warnings INTERFACE -Wno-maybe-uninitialized)
+endif()
 if(DECANT_TSAN)
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
   add_link_options(-fsanitize=thread)
