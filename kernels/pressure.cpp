@@ -1,5 +1,7 @@
 #include "kernels/pressure.h"
 
+#include "kernels/parallel_range.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
@@ -29,14 +31,6 @@ namespace {
 using Level = PressureWorkspace::Level;
 constexpr std::size_t kChunk = 4096;
 
-template <class F>
-void for_range(std::size_t n, std::size_t grain, bool threaded, F&& f) {
-  if (threaded && n > grain)
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain),
-                      [&](const tbb::blocked_range<std::size_t>& r) { f(r.begin(), r.end()); });
-  else
-    f(std::size_t{0}, n);
-}
 
 // Sum of f(i) over [0, n): fixed chunks summed in order, so the same for any thread count.
 template <class F>

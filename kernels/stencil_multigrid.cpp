@@ -1,5 +1,7 @@
 #include "kernels/stencil_multigrid.h"
 
+#include "kernels/parallel_range.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
@@ -13,14 +15,6 @@ namespace {
 
 using Level = StencilMultigrid::Level;
 
-template <class F>
-void for_range(std::size_t n, std::size_t grain, bool threaded, F&& f) {
-  if (threaded && n > grain)
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain),
-                      [&](const tbb::blocked_range<std::size_t>& r) { f(r.begin(), r.end()); });
-  else
-    f(std::size_t{0}, n);
-}
 
 // (group, x, y, z) in 64 bits: 4 bits of group, 20 bits per coordinate (±524k cells).
 uint64_t pack(uint8_t group, Int3 c) {

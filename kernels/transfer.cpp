@@ -1,5 +1,7 @@
 #include "kernels/transfer.h"
 
+#include "kernels/parallel_range.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -11,14 +13,6 @@
 namespace decant::kernels {
 namespace {
 
-template <class F>
-void for_range(std::size_t n, std::size_t grain, bool threaded, F&& f) {
-  if (threaded && n > grain)
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain),
-                      [&](const tbb::blocked_range<std::size_t>& r) { f(r.begin(), r.end()); });
-  else
-    f(std::size_t{0}, n);
-}
 
 inline int ifloor(double v) { return static_cast<int>(std::floor(v)); }
 // Block offset (-1, 0, 1) of a halo coordinate h in [-1, 8] relative to a block.

@@ -1,5 +1,7 @@
 #include "kernels/viscosity_solve.h"
 
+#include "kernels/parallel_range.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -14,14 +16,6 @@ namespace {
 constexpr std::size_t kChunk = 4096;
 constexpr std::size_t kNc = kBlockVoxels;
 
-template <class F>
-void for_range(std::size_t n, std::size_t grain, bool threaded, F&& f) {
-  if (threaded && n > grain)
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain),
-                      [&](const tbb::blocked_range<std::size_t>& r) { f(r.begin(), r.end()); });
-  else
-    f(std::size_t{0}, n);
-}
 
 // Sum of f(i) over [0, n): fixed chunks summed in order, so the same for any thread count
 // (the pattern of kernels/pressure.cpp).
