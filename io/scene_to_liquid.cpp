@@ -11,18 +11,11 @@
 namespace decant::io {
 namespace {
 
-kernels::Pose to_pose(const Eigen::Isometry3d& T) {
-  kernels::Pose p;
-  p.rotation = Eigen::Quaterniond(T.rotation()).normalized();
-  p.translation = T.translation();
-  return p;
-}
-
 engine::SolidModel solid(std::string name, openvdb::FloatGrid::ConstPtr grid, const Eigen::Isometry3d& pose) {
   engine::SolidModel s;
   s.name = std::move(name);
   s.level_set = kernels::level_set_from_grid(std::move(grid));
-  s.poses = {to_pose(pose)};
+  s.poses = {kernels::Pose::from_isometry(pose)};
   return s;
 }
 
@@ -33,7 +26,7 @@ engine::SolidModel container_solid(std::string name, const planner::ContainerGeo
   engine::SolidModel s;
   s.name = std::move(name);
   s.level_set = planner::simulation_solid(g, h, options.wall_growth * h);
-  s.poses = {to_pose(pose)};
+  s.poses = {kernels::Pose::from_isometry(pose)};
   return s;
 }
 
@@ -102,7 +95,7 @@ planner::LiquidSetup scene_to_liquid(const Scene& scene, const LiquidOptions& op
     s.name = b.name.empty() ? "box" : b.name;
     s.level_set = kernels::LevelSet::from_function(
         [half](const Eigen::Vector3d& x) { return kernels::sdf::box(x, -half, half); }, -half - pad, half + pad, h);
-    s.poses = {to_pose(b.pose)};
+    s.poses = {kernels::Pose::from_isometry(b.pose)};
     model->solids.push_back(std::move(s));
   }
   for (const MeshSpec& m : scene.meshes) {
@@ -143,7 +136,7 @@ planner::LiquidSetup scene_to_liquid(const Scene& scene, const LiquidOptions& op
   setup.particles = std::move(particles);
   setup.source_cavity = kernels::level_set_from_grid(src.cavity);
   setup.target_cavity = kernels::level_set_from_grid(tgt.cavity);
-  setup.target_pose = to_pose(scene.target->pose);
+  setup.target_pose = kernels::Pose::from_isometry(scene.target->pose);
   return setup;
 }
 

@@ -21,6 +21,20 @@ struct Pose {
   Eigen::Vector3d to_local(const Eigen::Vector3d& x) const {
     return rotation.conjugate() * (x - translation);
   }
+
+  // The same transform as an Eigen isometry (the planner's and the scene's type), and back.
+  static Pose from_isometry(const Eigen::Isometry3d& T) {
+    Pose p;
+    p.rotation = Eigen::Quaterniond(T.rotation()).normalized();
+    p.translation = T.translation();
+    return p;
+  }
+  Eigen::Isometry3d isometry() const {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = rotation.toRotationMatrix();
+    T.translation() = translation;
+    return T;
+  }
 };
 
 // The motion of a solid between two poses over one interval of length dt.

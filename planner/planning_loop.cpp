@@ -30,20 +30,6 @@ double process_cpu_seconds() {
   return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
-kernels::Pose to_pose(const Eigen::Isometry3d& T) {
-  kernels::Pose p;
-  p.rotation = Eigen::Quaterniond(T.rotation()).normalized();
-  p.translation = T.translation();
-  return p;
-}
-
-Eigen::Isometry3d to_isometry(const kernels::Pose& p) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = p.rotation.toRotationMatrix();
-  T.translation() = p.translation;
-  return T;
-}
-
 }  // namespace
 
 double trajectory_distance(const Trajectory& a, const Trajectory& b) {
@@ -60,7 +46,7 @@ std::vector<kernels::Pose> container_poses(const PouringProblem& problem, const 
     RobotData data(robot);
     for (int i = r.begin(); i != r.end(); ++i) {
       forward_kinematics(robot, data, q.q.row(i).transpose());
-      poses[static_cast<std::size_t>(i)] = to_pose(data.link_pose[robot.tip_link] * problem.tip_T_container);
+      poses[static_cast<std::size_t>(i)] = kernels::Pose::from_isometry(data.link_pose[robot.tip_link] * problem.tip_T_container);
     }
   });
   return poses;
@@ -134,7 +120,7 @@ PassResult simulate_pass(const PouringProblem& problem, const LiquidSetup& liqui
       frame_pos[k] = Eigen::Vector3f(pos[k].x, pos[k].y, pos[k].z);
       frame_ids[k] = ids ? static_cast<std::int64_t>((*ids)[k]) : static_cast<std::int64_t>(k);
     }
-    analyser.add_frame(row, frame_pos, frame_ids, to_isometry(pose));
+    analyser.add_frame(row, frame_pos, frame_ids, pose.isometry());
     std::size_t added = 0;
     if (guide)
       for (std::size_t id : analyser.take_settled()) {

@@ -3,6 +3,7 @@ decant_add_test_executable(decant_kernels_tests
     finite_test.cpp
     mesh_level_set_test.cpp
     pressure_test.cpp
+    rigid_test.cpp
     solids_test.cpp
     transfer_test.cpp
     viscosity_solve_test.cpp

@@ -12,23 +12,14 @@
 #include <string>
 #include <vector>
 
+#include "run_decant.h"
+
+using decant::test::DecantRun;
+using decant::test::run_decant;
+
 namespace fs = std::filesystem;
 
 namespace {
-
-struct CliResult {
-  int code;
-  std::string out;  // stdout and stderr
-};
-CliResult run_decant(const std::string& args) {
-  const std::string cmd = std::string(DECANT_EXE) + " " + args + " 2>&1";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
 
 const std::string kData = DECANT_TEST_DATA_DIR;
 const std::string kUrdf = kData + "/robots/iiwa14-drake/iiwa14_spheres_collision.urdf";
@@ -81,7 +72,7 @@ TEST_P(BadInputCli, ExitsNonZeroNamingTheFieldAndLeavesNoOutput) {
   std::string cmd = c.command;
   cmd.replace(cmd.find("{}"), 2, file.string());
   if (auto p = cmd.find("{out}"); p != std::string::npos) cmd.replace(p, 5, out.string());
-  const CliResult r = run_decant("--quiet " + cmd);
+  const DecantRun r = run_decant("--quiet " + cmd);
   EXPECT_EQ(r.code, 1) << r.out;
   for (const std::string& s : c.expect) EXPECT_NE(r.out.find(s), std::string::npos) << "no '" << s << "' in:\n" << r.out;
   EXPECT_FALSE(fs::exists(out)) << out << " was created";

@@ -9,20 +9,15 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "run_decant.h"
+
+using decant::test::DecantRun;
+
 namespace {
 
-struct CliRun {
-  int code;
-  std::string out;  // stdout only
-};
-CliRun run_decant(const std::string& args) {
-  const std::string cmd = std::string(DECANT_EXE) + " " + args + " 2>/dev/null";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+// stderr dropped: stdout is one JSON document
+DecantRun run_decant(const std::string& args) {
+  return decant::test::run_decant(args, decant::test::StderrTo::discard);
 }
 
 const std::string kScene = std::string(DECANT_SOURCE_DIR) + "/bench/scenes/iiwa_bottle_glass.json";
@@ -33,7 +28,7 @@ const std::string kScene = std::string(DECANT_SOURCE_DIR) + "/bench/scenes/iiwa_
 TEST(PlanCliScene, InitOnlyWritesTrajectoryAndRecords) {
   const auto dir = std::filesystem::temp_directory_path() / "decant_plan_cli_test";
   std::filesystem::remove_all(dir);
-  const CliRun r = run_decant("--quiet plan " + kScene + " --init-only --out " + dir.string());
+  const DecantRun r = run_decant("--quiet plan " + kScene + " --init-only --out " + dir.string());
   ASSERT_TRUE(r.code == 0 || r.code == 1) << r.out;
   const auto summary = nlohmann::json::parse(r.out);
   const bool feasible = summary.at("feasible").get<bool>();
@@ -64,7 +59,7 @@ TEST(PlanCliScene, InitOnlyWritesTrajectoryAndRecords) {
 }
 
 TEST(PlanCli, MissingSceneIsAUsageError) {
-  const CliRun r = run_decant("plan /nonexistent/scene.json --init-only --out /tmp/x");
+  const DecantRun r = run_decant("plan /nonexistent/scene.json --init-only --out /tmp/x");
   EXPECT_EQ(r.code, 2);
 }
 

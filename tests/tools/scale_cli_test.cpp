@@ -11,25 +11,16 @@
 #include <fstream>
 #include <string>
 
-namespace {
-struct Result {
-  int code;
-  std::string out;
-};
-Result run_decant(const std::string& args) {
-  const std::string cmd = std::string(DECANT_EXE) + " " + args + " 2>&1";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
-}  // namespace
+#include "run_decant.h"
+
+using decant::test::DecantRun;
+using decant::test::run_decant;
+
+namespace {}  // namespace
 
 TEST(ScaleCli, SmallestStudyWritesCsvPlotsAndSummary) {
   const auto dir = std::filesystem::temp_directory_path() / ("decant_scale_" + std::to_string(::getpid()));
-  const Result r = run_decant("--quiet scale --min-particles 1e4 --max-particles 1e4 --points 1 --steps 2 --repeats 1 "
+  const DecantRun r = run_decant("--quiet scale --min-particles 1e4 --max-particles 1e4 --points 1 --steps 2 --repeats 1 "
                            "--threads-list 1 --out " + dir.string());
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("\"points\""), std::string::npos) << r.out;
@@ -47,7 +38,7 @@ TEST(ScaleCli, SmallestStudyWritesCsvPlotsAndSummary) {
 }
 
 TEST(ScaleCli, InvertedRangeFails) {
-  const Result r = run_decant("--quiet scale --min-particles 1e5 --max-particles 1e4 --out /tmp/decant_scale_bad");
+  const DecantRun r = run_decant("--quiet scale --min-particles 1e5 --max-particles 1e4 --out /tmp/decant_scale_bad");
   EXPECT_NE(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("--min-particles"), std::string::npos) << r.out;
 }

@@ -8,21 +8,12 @@
 #include <fstream>
 #include <string>
 
-namespace {
-struct Run {
-  int code;
-  std::string out;
-};
-Run run_decant(const std::string& args) {
-  std::string cmd = std::string(DECANT_EXE) + " " + args + " 2>&1";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
-const std::string kData = DECANT_TEST_DATA_DIR;
+#include "run_decant.h"
+
+using decant::test::DecantRun;
+using decant::test::run_decant;
+
+namespace {const std::string kData = DECANT_TEST_DATA_DIR;
 }  // namespace
 
 TEST(SceneCli, BadSceneListsEveryProblemAndExits1) {

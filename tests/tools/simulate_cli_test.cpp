@@ -14,26 +14,17 @@
 
 #include "io/vdb_frames.h"
 
+#include "run_decant.h"
+
+using decant::test::DecantRun;
+
 namespace fs = std::filesystem;
 
 namespace {
 
-struct CliRun {
-  int code;
-  std::string out, err;
-};
-CliRun run_decant(const std::string& args) {
-  const fs::path err = fs::temp_directory_path() / ("decant_simulate_cli_" + std::to_string(::getpid()) + ".err");
-  const std::string cmd = std::string(DECANT_EXE) + " " + args + " 2>" + err.string();
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  std::ifstream e(err);
-  std::string errs((std::istreambuf_iterator<char>(e)), std::istreambuf_iterator<char>());
-  fs::remove(err);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out, errs};
+// stderr captured apart from stdout
+DecantRun run_decant(const std::string& args) {
+  return decant::test::run_decant(args, decant::test::StderrTo::separate);
 }
 
 const std::string kScene = std::string(DECANT_TEST_DATA_DIR) + "/scenes/small_pour.json";
@@ -70,7 +61,7 @@ TEST(SimulateCliScene, BadTrajectoryIsRefusedWithTheReason) {
   const fs::path dir = fresh_dir("bad");
   {
     const fs::path csv = write_csv(dir, std::string("time,a,b,c,d,e,f,g"), 121, 0.01);
-    const CliRun r = run_decant("--quiet simulate " + kScene + " --trajectory " + csv.string() + " --out " + (dir / "o").string());
+    const DecantRun r = run_decant("--quiet simulate " + kScene + " --trajectory " + csv.string() + " --out " + (dir / "o").string());
     EXPECT_EQ(r.code, 1);
     EXPECT_NE(r.err.find(csv.string()), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("chain order (iiwa_joint_1,"), std::string::npos) << r.err;
@@ -78,18 +69,18 @@ TEST(SimulateCliScene, BadTrajectoryIsRefusedWithTheReason) {
   }
   {
     const fs::path csv = write_csv(dir, std::string("time,") + kJoints, 121, 0.02);
-    const CliRun r = run_decant("--quiet simulate " + kScene + " --trajectory " + csv.string() + " --out " + (dir / "o").string());
+    const DecantRun r = run_decant("--quiet simulate " + kScene + " --trajectory " + csv.string() + " --out " + (dir / "o").string());
     EXPECT_EQ(r.code, 1);
     EXPECT_NE(r.err.find("0.02 s apart; expected the scene's /time/dt = 0.01 s"), std::string::npos) << r.err;
   }
   {
     const fs::path csv = write_csv(dir, std::string("time,") + kJoints, 50, 0.01);
-    const CliRun r = run_decant("--quiet simulate " + kScene + " --trajectory " + csv.string() + " --out " + (dir / "o").string());
+    const DecantRun r = run_decant("--quiet simulate " + kScene + " --trajectory " + csv.string() + " --out " + (dir / "o").string());
     EXPECT_EQ(r.code, 1);
     EXPECT_NE(r.err.find("50 rows; expected the scene's N"), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("= 121"), std::string::npos) << r.err;
     // A prefix is fine with --steps, unless it is longer than the file.
-    const CliRun longer = run_decant("--quiet simulate " + kScene + " --trajectory " + csv.string() + " --steps 60 --out " +
+    const DecantRun longer = run_decant("--quiet simulate " + kScene + " --trajectory " + csv.string() + " --steps 60 --out " +
                                   (dir / "o").string());
     EXPECT_EQ(longer.code, 1);
     EXPECT_NE(longer.err.find("50 rows; 60 steps need 61"), std::string::npos) << longer.err;
@@ -103,7 +94,7 @@ TEST(SimulateCliScene, BadTrajectoryIsRefusedWithTheReason) {
 TEST(SimulateCliScene, WritesFramesAndSummary) {
   const fs::path dir = fresh_dir("frames");
   const fs::path csv = write_csv(dir, std::string("time,") + kJoints, 121, 0.01);
-  const CliRun r = run_decant("--threads 1 --quiet simulate " + kScene + " --trajectory " + csv.string() +
+  const DecantRun r = run_decant("--threads 1 --quiet simulate " + kScene + " --trajectory " + csv.string() +
                            " --steps 5 --every 2 --surface --out " + (dir / "o").string());
   ASSERT_EQ(r.code, 0) << r.err;
   const auto summary = nlohmann::json::parse(r.out);
