@@ -179,11 +179,7 @@ planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
          "); expected well-formed XML: one <robot name=...> with <link>s and <joint>s forming a tree");
   const fs::path dir = fs::absolute(file).parent_path();
 
-  auto warn = [&](const std::string& msg) {
-    spdlog::warn("{}", msg);
-    if (warnings) warnings->push_back(msg);
-  };
-
+  int missing_visuals = 0;
   planner::RobotModel model;
   model.name = urdf->getName();
   urdf::LinkConstSharedPtr root = urdf->getRoot();
@@ -253,9 +249,15 @@ planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
     for (const urdf::VisualSharedPtr& v : l->visual_array) {
       if (!v || !v->geometry || v->geometry->type != urdf::Geometry::MESH) continue;
       auto m = std::static_pointer_cast<urdf::Mesh>(v->geometry);
-      if (!resolve_mesh_uri(m->filename, dir, options.package_paths))
-        warn(file.string() + ": link '" + l->name + "': visual mesh '" + m->filename +
-             "' not found (ignored: visuals are not used for planning)");
+      if (!resolve_mesh_uri(m->filename, dir, options.package_paths)) {
+        // Visuals are not used for planning, so one missing is no warning; each is kept in
+        // `warnings` and logged at debug, and one summary line is logged below.
+        const std::string msg = file.string() + ": link '" + l->name + "': visual mesh '" + m->filename +
+                                "' not found (ignored: visuals are not used for planning)";
+        spdlog::debug("{}", msg);
+        if (warnings) warnings->push_back(msg);
+        ++missing_visuals;
+      }
     }
     link_of[l->name] = static_cast<int>(model.links.size());
     model.links.push_back(std::move(link));
@@ -343,6 +345,9 @@ planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
   } catch (const Error& e) {
     fail(file.string(), ": ", e.what());
   }
+  if (missing_visuals > 0)
+    spdlog::info("{}: {} visual mesh{} not found (ignored: visuals are not used for planning; --log-level debug lists them)",
+                 file.string(), missing_visuals, missing_visuals == 1 ? "" : "es");
   return model;
 }
 
