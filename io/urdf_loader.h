@@ -8,7 +8,7 @@
 //                          URDF's own folder and its parents (DIR/PKG/REST, DIR/REST);
 //   file:///ABS          -> /ABS;
 //   relative             -> relative to the URDF's folder.
-// A visual mesh that does not resolve is a warning (spdlog, and `warnings`); a collision
+// A visual mesh that does not resolve is noted (in `warnings`, and one info log line per URDF); a collision
 // mesh that does not resolve is an error naming the URDF, the link and the URI.
 //
 // @code
