@@ -6,17 +6,13 @@
 #include <filesystem>
 
 #include "kernels/error.h"
+#include "picture_dir.h"
 
 namespace fs = std::filesystem;
 using namespace decant::io;
 
 namespace {
-// Pictures the tests leave for a person to look at.
-fs::path picture_dir() {
-  fs::path d = fs::temp_directory_path() / "decant_pictures";
-  fs::create_directories(d);
-  return d;
-}
+using decant::test::picture_dir;
 Rgba pixel_at(const Image& img, std::pair<double, double> p) {
   return img.at(static_cast<int>(std::floor(p.first)), static_cast<int>(std::floor(p.second)));
 }

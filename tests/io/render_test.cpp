@@ -11,17 +11,14 @@
 
 #include "io/vdb_frames.h"
 #include "kernels/error.h"
+#include "picture_dir.h"
 
 namespace fs = std::filesystem;
 using namespace decant::io;
 
 namespace {
 
-fs::path picture_dir() {
-  fs::path d = fs::temp_directory_path() / "decant_pictures";
-  fs::create_directories(d);
-  return d;
-}
+using decant::test::picture_dir;
 
 struct Mesh {
   std::vector<Vec3f> v;

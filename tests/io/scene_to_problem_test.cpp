@@ -60,21 +60,24 @@ double expect_feasible(const PouringProblem& p, const planner::Trajectory& t) {
   return min_slack;
 }
 
-class IiwaBottleGlassScene : public ::testing::Test {
+// One initialization per suite, shared by its tests (it takes seconds): the problem comes
+// from `Make`.
+template <PouringProblem (*Make)()>
+class InitializedScene : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    problem_ = std::make_unique<PouringProblem>(testing::iiwa_bottle_glass_problem());
+    problem_ = std::make_unique<PouringProblem>(Make());
     result_ = std::make_unique<InitializationResult>(planner::initialize(*problem_));
   }
   static void TearDownTestSuite() {
     result_.reset();
     problem_.reset();
   }
-  static std::unique_ptr<PouringProblem> problem_;
-  static std::unique_ptr<InitializationResult> result_;
+  static inline std::unique_ptr<PouringProblem> problem_;
+  static inline std::unique_ptr<InitializationResult> result_;
 };
-std::unique_ptr<PouringProblem> IiwaBottleGlassScene::problem_;
-std::unique_ptr<InitializationResult> IiwaBottleGlassScene::result_;
+
+using IiwaBottleGlassScene = InitializedScene<&testing::iiwa_bottle_glass_problem>;
 
 TEST_F(IiwaBottleGlassScene, ProblemIsTheIssuesSize) {
   EXPECT_EQ(problem_->steps(), 1501);
@@ -127,22 +130,10 @@ TEST(IiwaBottleGlassSceneReport, OutOfReachTargetIsInfeasible) {
 // --- the bundled scene ------------------------------------------------------------------------
 // bench/scenes/iiwa_bottle_glass.json through io::load_pouring_problem: the VDB distance
 // field of the table and the glass, fitted container spheres, the generated bottle's opening.
-class BundledIiwaBottleGlassScene : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    problem_ = std::make_unique<PouringProblem>(io::load_pouring_problem(
-        std::string(DECANT_SOURCE_DIR) + "/bench/scenes/iiwa_bottle_glass.json"));
-    result_ = std::make_unique<InitializationResult>(planner::initialize(*problem_));
-  }
-  static void TearDownTestSuite() {
-    result_.reset();
-    problem_.reset();
-  }
-  static std::unique_ptr<PouringProblem> problem_;
-  static std::unique_ptr<InitializationResult> result_;
-};
-std::unique_ptr<PouringProblem> BundledIiwaBottleGlassScene::problem_;
-std::unique_ptr<InitializationResult> BundledIiwaBottleGlassScene::result_;
+PouringProblem bundled_bottle_glass_problem() {
+  return io::load_pouring_problem(std::string(DECANT_SOURCE_DIR) + "/bench/scenes/iiwa_bottle_glass.json");
+}
+using BundledIiwaBottleGlassScene = InitializedScene<&bundled_bottle_glass_problem>;
 
 TEST_F(BundledIiwaBottleGlassScene, ProblemFromTheScene) {
   EXPECT_EQ(problem_->steps(), 1501);
