@@ -63,3 +63,11 @@ target_sources(decant_cli_commands PRIVATE cmd_plan.cpp plan_run.cpp)
 target_sources(decant_cli_commands PRIVATE cmd_simulate.cpp)
 # decant scale (issue 8): the scaling study over particles and threads.
 target_sources(decant_cli_commands PRIVATE cmd_scale.cpp)
+# decant bench paper (issue 8): the paper's four benchmarks, its Table 2.
+target_sources(decant_cli_commands PRIVATE cmd_bench_paper.cpp)
+set_source_files_properties(cmd_bench_paper.cpp PROPERTIES
+  COMPILE_DEFINITIONS "DECANT_BENCH_SCENES=\"${PROJECT_SOURCE_DIR}/bench/scenes\"")
+# decant converge (issue 8): the paper's Figure 12 (grid convergence, valid streamlines).
+target_sources(decant_cli_commands PRIVATE cmd_converge.cpp surface_distance.cpp)
+set_source_files_properties(cmd_converge.cpp PROPERTIES
+  COMPILE_DEFINITIONS "DECANT_CONVERGE_SCENE=\"${PROJECT_SOURCE_DIR}/tests/data/scenes/small_pour.json\"")

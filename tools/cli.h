@@ -52,6 +52,10 @@ class Cli {
 // Registers every subcommand (tools/commands.cpp).
 void add_all_commands(Cli& cli);
 
+// `decant bench paper` (tools/cmd_bench_paper.cpp): declares its options on `app` (a
+// subcommand of `bench`), returns what runs it.
+std::function<int()> configure_bench_paper(CLI::App& app, const Globals& globals);
+
 // Exit codes shared by all subcommands.
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailure = 1;   // the run failed (bad input file, solver failure…)

@@ -122,7 +122,7 @@ void add_bench_command(Cli& cli) {
   CLI::App* group = cli.add("bench", "Benchmarks (see `decant bench --help`)", [benchmarks] {
     for (const Benchmark& b : *benchmarks)
       if (b.app->parsed()) return b.run();
-    std::cerr << "decant bench: expected a benchmark name (dambreak)\n";
+    std::cerr << "decant bench: expected a benchmark name (dambreak, paper)\n";
     return kExitUsage;
   });
   auto add_benchmark = [&](const std::string& name, const std::string& what, std::function<int()> run) {
@@ -140,6 +140,12 @@ void add_bench_command(Cli& cli) {
   d->add_option("--viscosity", dam->viscosity, "Dynamic viscosity, Pa s (0: inviscid, the viscous solve is skipped)")
       ->check(CLI::Range(0.0, 1e5));
   d->add_flag("--json", dam->json, "One JSON object on stdout");
+
+  // `bench paper` (tools/cmd_bench_paper.cpp): the paper's four benchmarks, its Table 2.
+  auto paper_run = std::make_shared<std::function<int()>>();
+  CLI::App* p = add_benchmark("paper", "The paper's four benchmarks planned end to end: its Table 2 (CSV, JSON)",
+                              [paper_run] { return (*paper_run)(); });
+  *paper_run = configure_bench_paper(*p, cli.globals());
 }
 
 }  // namespace decant::cli

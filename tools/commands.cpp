@@ -12,6 +12,7 @@ void add_bench_command(Cli& cli);
 void add_plan_command(Cli& cli);   // tools/cmd_plan.cpp
 void add_simulate_command(Cli& cli);  // tools/cmd_simulate.cpp
 void add_scale_command(Cli& cli);     // tools/cmd_scale.cpp
+void add_converge_command(Cli& cli);  // tools/cmd_converge.cpp
 
 void add_all_commands(Cli& cli) {
   add_info_command(cli);
@@ -23,6 +24,7 @@ void add_all_commands(Cli& cli) {
   add_plan_command(cli);
   add_simulate_command(cli);
   add_scale_command(cli);
+  add_converge_command(cli);
 }
 
 }  // namespace decant::cli

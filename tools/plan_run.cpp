@@ -110,6 +110,23 @@ void remove_stale_temporaries(const fs::path& dir) {
 
 }  // namespace
 
+planner::LoopOptions loop_options_from_scene(const io::Scene& scene) {
+  planner::LoopOptions lo;
+  lo.max_iterations = scene.planner.max_iterations;
+  lo.stop_delta = scene.planner.stop_epsilon;
+  lo.trust_weight = scene.planner.trust_weight;
+  lo.streamline.window = scene.planner.window;
+  lo.streamline.epsilon = scene.planner.fit_epsilon;
+  lo.streamline.dt = scene.time.dt;
+  lo.streamline.gravity = scene.gravity;
+  try {
+    lo.streamline.validate();
+  } catch (const Error& e) {
+    fail(scene.file.string(), ": /planner/window or /planner/fit_epsilon: ", e.what());
+  }
+  return lo;
+}
+
 int run_full_plan(const FullPlanOptions& options) {
   FullPlanOptions o = options;
   const fs::path dir(o.out);
@@ -172,19 +189,8 @@ int run_full_plan(const FullPlanOptions& options) {
     fail("plan --resume: the trajectories in ", dir.string(), " have ", resumed.back().trajectory.steps(),
          " rows but the scene gives N = ", problem.steps());
 
-  planner::LoopOptions lo;
-  lo.max_iterations = o.max_iterations >= 0 ? o.max_iterations : scene.planner.max_iterations;
-  lo.stop_delta = scene.planner.stop_epsilon;
-  lo.trust_weight = scene.planner.trust_weight;
-  lo.streamline.window = scene.planner.window;
-  lo.streamline.epsilon = scene.planner.fit_epsilon;
-  lo.streamline.dt = scene.time.dt;
-  lo.streamline.gravity = scene.gravity;
-  try {
-    lo.streamline.validate();
-  } catch (const Error& e) {
-    fail(scene.file.string(), ": /planner/window or /planner/fit_epsilon: ", e.what());
-  }
+  planner::LoopOptions lo = loop_options_from_scene(scene);
+  if (o.max_iterations >= 0) lo.max_iterations = o.max_iterations;
   std::atomic<bool>& interrupted = install_interrupt_flag();
   lo.cancel = &interrupted;
   Progress progress(!o.quiet);

@@ -17,6 +17,9 @@
 
 #include <string>
 
+#include "io/scene.h"
+#include "planner/planning_loop.h"
+
 namespace decant::cli {
 
 struct FullPlanOptions {
@@ -28,6 +31,11 @@ struct FullPlanOptions {
   bool quiet = false;
   std::string memory_budget;    // --memory-budget: "8G", "40%", …; empty: half the memory (io/memory_budget.h)
 };
+
+// The planning loop's options as a scene sets them (/planner, /time, /gravity): what
+// `decant plan` runs and what `decant bench paper` runs (cancel, progress and on_frame
+// are left unset). Throws decant::Error naming the scene file on a bad window or ε.
+planner::LoopOptions loop_options_from_scene(const io::Scene& scene);
 
 // Returns the process exit code: 0 feasible, 1 infeasible or failed, 130 interrupted.
 int run_full_plan(const FullPlanOptions& options);

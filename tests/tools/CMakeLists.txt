@@ -51,3 +51,6 @@ if(DECANT_PYTHON3)
 endif()
 add_dependencies(decant_tools_tests decant_frame_dump decant_c_api_test decant_c)
 target_sources(decant_tools_tests PRIVATE simulate_cli_test.cpp)
+# decant bench paper and decant converge (issue 8); the surface distance of converge.
+target_sources(decant_tools_tests PRIVATE bench_paper_cli_test.cpp converge_cli_test.cpp surface_distance_test.cpp
+                                          ${PROJECT_SOURCE_DIR}/tools/surface_distance.cpp)
