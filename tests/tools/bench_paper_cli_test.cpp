@@ -4,7 +4,6 @@
 // as it says; a bad option is a usage error (2), an unknown benchmark a failure (1) that
 // names it.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <array>
@@ -14,28 +13,19 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "run_decant.h"
+
 namespace {
-struct Result {
-  int code;
-  std::string out;
-};
-Result run_decant(const std::string& args, bool with_stderr = true) {
-  const std::string cmd = std::string(DECANT_EXE) + " " + args + (with_stderr ? " 2>&1" : " 2>/dev/null");
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using decant::test::run_decant;
+using decant::test::StderrTo;
 const std::string kScene = std::string(DECANT_TEST_DATA_DIR) + "/scenes/small_pour.json";
 }  // namespace
 
 TEST(BenchPaperCliScene, SmallPourWritesTable2AsJsonAndCsv) {
   const auto dir = std::filesystem::temp_directory_path() / ("decant_bench_paper_" + std::to_string(::getpid()));
-  const Result r = run_decant("--quiet --threads 2 bench paper --scene " + kScene +
+  const auto r = run_decant("--quiet --threads 2 bench paper --scene " + kScene +
                                   " --spacing-scale 2 --max-iterations 1 --json --out " + dir.string(),
-                              /*with_stderr=*/false);
+                              StderrTo::discard);
   ASSERT_EQ(r.code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   ASSERT_EQ(j.at("benchmarks").size(), 1u);
@@ -75,7 +65,7 @@ TEST(BenchPaperCli, BadOptionsAreUsageErrors) {
 }
 
 TEST(BenchPaperCli, UnknownBenchmarkFailsNamingIt) {
-  const Result r = run_decant("--quiet bench paper --scene no_such_pour --out /tmp/decant_bench_paper_bad");
+  const auto r = run_decant("--quiet bench paper --scene no_such_pour --out /tmp/decant_bench_paper_bad");
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("no_such_pour"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("paper_bottle_mu0.01"), std::string::npos) << r.out;

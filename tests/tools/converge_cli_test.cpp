@@ -5,7 +5,6 @@
 // both plots, the JSON summary with one ratio per pair of runs below the finest; bad
 // options are usage errors.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,20 +15,11 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "run_decant.h"
+
 namespace {
-struct Result {
-  int code;
-  std::string out;
-};
-Result run_decant(const std::string& args, bool with_stderr = true) {
-  const std::string cmd = std::string(DECANT_EXE) + " " + args + (with_stderr ? " 2>&1" : " 2>/dev/null");
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using decant::test::run_decant;
+using decant::test::StderrTo;
 const std::string kScene = std::string(DECANT_TEST_DATA_DIR) + "/scenes/small_pour.json";
 
 // small_pour's q_1 (its /robot/start) with joint 7 turned by up to 2.2 rad: 121 rows, dt 0.01 s.
@@ -50,10 +40,10 @@ TEST(ConvergeCliScene, ThreeCoarseRunsWriteCsvPlotsAndRatios) {
   const auto dir = std::filesystem::temp_directory_path() / ("decant_converge_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   write_tipping_trajectory(dir / "tip.csv");
-  const Result r = run_decant("--quiet --threads 2 converge --scene " + kScene + " --trajectory " +
+  const auto r = run_decant("--quiet --threads 2 converge --scene " + kScene + " --trajectory " +
                                   (dir / "tip.csv").string() +
                                   " --runs 3 --finest-spacing 0.004 --frame-every 20 --out " + dir.string(),
-                              /*with_stderr=*/false);
+                              StderrTo::discard);
   ASSERT_EQ(r.code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   ASSERT_EQ(j.at("runs").size(), 3u);
