@@ -1,6 +1,16 @@
 // `decant scale`: the scaling study of issue 8 on the reference dam break
-// (`decant bench dambreak`): particle counts log-spaced from --min-particles to
-// --max-particles, times thread counts (1 to the cores present, or --threads-list).
+// (`decant bench dambreak`) or, with --scene, on a pour: particle counts log-spaced from
+// --min-particles to --max-particles, times thread counts (1 to the cores present, or
+// --threads-list).
+//
+// On a pour (--scene FILE): the scene's liquid seeded with each particle count (its
+// /liquid/particle_count; the spacing and voxel follow from the fill), simulated along the
+// first --steps steps of --trajectory (default: the scene's two-pass initialization Q_C2,
+// computed once and written to DIR/trajectory.csv) by the planning loop's own pass
+// (planner::simulate_pass, with its streamline analysis beside the steps, as in a plan).
+// Per step: the engine's StepStats (wall time, substeps, pressure iterations, active
+// voxels); the engine state's bytes are not visible through the pass, so that column is
+// empty for a pour.
 //
 // Every point is its own child process (this executable, `--threads T bench dambreak
 // --voxel V --json`), so that its peak RSS is its own and oneTBB's thread cap is set once
@@ -32,8 +42,15 @@
 
 #include "io/atomic_file.h"
 #include "io/plot.h"
+#include "io/scene.h"
+#include "io/scene_to_liquid.h"
+#include "io/scene_to_problem.h"
+#include "io/trajectory_io.h"
 #include "kernels/error.h"
+#include "planner/initialization.h"
+#include "planner/planning_loop.h"
 #include "tools/cli.h"
+#include "tools/plan_run.h"
 
 namespace decant::cli {
 namespace {
@@ -47,6 +64,9 @@ struct ScaleOptions {
   int repeats = 3;
   double viscosity = 0.0;    // Pa s; 0: inviscid (issue 3's figures are without viscosity)
   std::string out = "scale.out";
+  std::string scene;         // a pour instead of the dam break
+  std::string trajectory;    // with --scene: its CSV (default: the initialization's Q_C2)
+  double point = 0;          // internal: run one pour point (this many particles) here
 };
 
 // The dam break seeds 8 particles per voxel in two blocks of 0.421875 m^3 in total each:
@@ -78,11 +98,16 @@ double children_cpu_seconds() {
 // Runs one point in a child process and returns its `bench dambreak --json` object, plus
 // "cpu_seconds": the child's CPU time (whole run, set-up included), a figure that a loaded
 // machine inflates far less than wall time.
-nlohmann::json run_point(const std::filesystem::path& exe, int threads, double voxel, int steps, double viscosity) {
+nlohmann::json run_point(const std::filesystem::path& exe, int threads, double voxel, int steps, double viscosity,
+                         const ScaleOptions& o, double particles, const std::filesystem::path& trajectory) {
   std::ostringstream cmd;
   cmd.precision(17);
-  cmd << '"' << exe.string() << "\" --quiet --threads " << threads << " bench dambreak --voxel " << voxel
-      << " --steps " << steps << " --viscosity " << viscosity << " --json";
+  if (o.scene.empty())
+    cmd << '"' << exe.string() << "\" --quiet --threads " << threads << " bench dambreak --voxel " << voxel
+        << " --steps " << steps << " --viscosity " << viscosity << " --json";
+  else
+    cmd << '"' << exe.string() << "\" --quiet --threads " << threads << " scale --scene \"" << o.scene
+        << "\" --trajectory \"" << trajectory.string() << "\" --point " << particles << " --steps " << steps;
   spdlog::debug("scale: {}", cmd.str());
   const double cpu0 = children_cpu_seconds();
   FILE* pipe = popen(cmd.str().c_str(), "r");
@@ -120,7 +145,7 @@ void summarize(Point& p) {
     it.push_back(j["pressure_iterations"].get<double>());
     act.push_back(j["active_voxels"].get<double>());
     rss.push_back(j["peak_rss_bytes"].get<double>());
-    sbpp.push_back(j["state_bytes_per_particle"].get<double>());
+    sbpp.push_back(j["state_bytes_per_particle"].is_number() ? j["state_bytes_per_particle"].get<double>() : std::nan(""));
     cpu.push_back(j["cpu_seconds"].get<double>());
   }
   p.particles = p.runs.front()["particles"].get<double>();
@@ -133,7 +158,8 @@ void summarize(Point& p) {
   p.iterations = median(it);
   p.active = median(act);
   p.rss = median(rss);
-  p.state_bpp = median(sbpp);
+  p.state_bpp = std::isfinite(sbpp.front()) ? median(sbpp) : std::nan("");
+  if (p.runs.front().contains("voxel")) p.voxel = p.runs.front()["voxel"].get<double>();
   p.load = median(p.loads);
   p.cpu = median(cpu);
 }
@@ -156,7 +182,51 @@ double fit_slope(const std::vector<double>& x, const std::vector<double>& y) {
   return (n * sxy - sx * sy) / (n * sxx - sx * sx);
 }
 
+// One point of a pour (the child's side of --scene): its JSON, with the keys of
+// `bench dambreak --json` that the study reads.
+int run_pour_point(const ScaleOptions& o) {
+  io::Scene scene = io::load_scene(o.scene);
+  scene.liquid.particle_spacing = 0;
+  scene.liquid.particle_count = std::max(1L, std::lround(o.point));
+  const planner::PouringProblem problem = io::scene_to_problem(scene);
+  const planner::LiquidSetup liquid = io::scene_to_liquid(scene);
+  planner::Trajectory q = io::read_trajectory_csv(o.trajectory);
+  if (q.steps() < o.steps + 1) fail(o.trajectory, ": ", q.steps(), " rows; ", o.steps, " steps need ", o.steps + 1);
+  q.q = Eigen::MatrixXd(q.q.topRows(o.steps + 1));
+  q.dt = scene.time.dt;
+  planner::LoopOptions lo = loop_options_from_scene(scene);
+  std::vector<double> ms, sub, it, act;
+  lo.on_frame = [&](int, const engine::Frame& f) {
+    if (f.step == 0) return;  // medians over the steps after the first, as `bench dambreak`
+    ms.push_back(f.stats.seconds * 1e3);
+    sub.push_back(f.stats.substeps);
+    it.push_back(f.stats.pressure_iterations);
+    act.push_back(static_cast<double>(f.stats.active_voxels));
+  };
+  planner::simulate_pass(problem, liquid, q, lo, nullptr, "scale point");
+  const double n = static_cast<double>(liquid.particles.size());
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  nlohmann::json j;
+  j["particles"] = liquid.particles.size();
+  j["voxel"] = liquid.model->voxel_size;
+  j["ms_per_step"] = median(ms);
+  j["us_per_particle_step"] = median(ms) * 1e3 / n;
+  j["substeps"] = median(sub);
+  j["pressure_iterations"] = median(it);
+  j["tolerance"] = liquid.model->pressure_tolerance;
+  j["active_voxels"] = median(act);
+  j["peak_rss_bytes"] = ru.ru_maxrss * 1024L;
+  j["state_bytes_per_particle"] = nullptr;  // not visible through the pass
+  std::cout << j.dump() << std::endl;
+  return kExitOk;
+}
+
 int run_scale(const ScaleOptions& o) {
+  if (o.point > 0) {
+    DECANT_CHECK(!o.scene.empty() && !o.trajectory.empty(), "decant scale --point: needs --scene and --trajectory");
+    return run_pour_point(o);
+  }
   DECANT_CHECK(o.min_particles > 0 && o.max_particles >= o.min_particles,
                "decant scale: expected 0 < --min-particles <= --max-particles, got ", o.min_particles, " and ",
                o.max_particles);
@@ -168,6 +238,21 @@ int run_scale(const ScaleOptions& o) {
   const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe");
   const std::filesystem::path dir(o.out);
   io::ensure_directory(dir);
+  std::filesystem::path trajectory = o.trajectory;
+  std::string what = "Dam break";
+  if (!o.scene.empty()) {
+    const io::Scene scene = io::load_scene(o.scene);  // a bad scene fails here, before any child
+    what = scene.name;
+    if (trajectory.empty()) {
+      spdlog::info("decant scale: the two-pass initialization of {} (the first {} steps of its Q_C2 are simulated)",
+                   o.scene, o.steps);
+      const planner::InitializationResult init = planner::initialize(io::scene_to_problem(scene));
+      if (!init.feasible) fail("decant scale: the initialization of ", o.scene, " is infeasible: ", init.infeasible);
+      trajectory = dir / "trajectory.csv";
+      io::write_trajectory_csv(trajectory, init.q_c2);
+    }
+    trajectory = std::filesystem::absolute(trajectory);
+  }
 
   const int np = o.max_particles > o.min_particles ? std::max(o.points, 2) : 1;
   std::vector<Point> pts;
@@ -189,7 +274,7 @@ int run_scale(const ScaleOptions& o) {
       for (std::size_t k = base; k < base + threads.size(); ++k) {
         Point& p = pts[k];
         p.loads.push_back(load_average());
-        p.runs.push_back(run_point(exe, p.threads, p.voxel, o.steps, o.viscosity));
+        p.runs.push_back(run_point(exe, p.threads, p.voxel, o.steps, o.viscosity, o, p.target, trajectory));
         spdlog::info("  {:>8.0f} particles, {} thread(s), run {}: {:.2f} ms/step", p.runs.back()["particles"].get<double>(),
                      p.threads, r + 1, p.runs.back()["ms_per_step"].get<double>());
       }
@@ -223,11 +308,11 @@ int run_scale(const ScaleOptions& o) {
 
   // Plots and checks, one series per thread count.
   io::Plot time_plot, mem_plot;
-  time_plot.title = "Dam break: time per step (pressure tolerance 1e-5)";
+  time_plot.title = what + ": time per step (pressure tolerance 1e-5)";
   time_plot.x = {"particles", true};
   time_plot.y = {"ms per step (median)", true};
   time_plot.legend = io::LegendPlace::top_left;
-  mem_plot.title = "Dam break: memory per particle";
+  mem_plot.title = what + ": memory per particle";
   mem_plot.x = {"particles", true};
   mem_plot.y = {"bytes per particle", true};
   nlohmann::json checks = nlohmann::json::object();
@@ -245,7 +330,7 @@ int run_scale(const ScaleOptions& o) {
     const std::string label = std::to_string(threads[ti]) + (threads[ti] == 1 ? " thread" : " threads");
     time_plot.series.push_back({label, x, ms});
     mem_plot.series.push_back({"peak RSS, " + label, x, rss});
-    mem_plot.series.push_back({"engine state, " + label, x, st});
+    if (o.scene.empty()) mem_plot.series.push_back({"engine state, " + label, x, st});
     if (x.size() >= 2) {
       nlohmann::json c;
       c["time_slope_max"] = max_slope(x, ms);
@@ -254,7 +339,7 @@ int run_scale(const ScaleOptions& o) {
       c["state_per_particle_slope_max"] = max_slope(x, st);
       checks[label] = c;
       worst_time_slope = std::max(worst_time_slope, c["time_slope_fit"].get<double>());
-      worst_mem_slope = std::max(worst_mem_slope, fit_slope(x, st));
+      worst_mem_slope = std::max(worst_mem_slope, fit_slope(x, o.scene.empty() ? st : rss));
     }
   }
   if (!pts.empty() && np >= 2) {
@@ -275,6 +360,7 @@ int run_scale(const ScaleOptions& o) {
   j["steps"] = o.steps;
   j["repeats"] = o.repeats;
   j["viscosity"] = o.viscosity;
+  j["study"] = o.scene.empty() ? "dam break" : std::filesystem::absolute(o.scene).string();
   j["points"] = nlohmann::json::array();
   for (const Point& p : pts)
     j["points"].push_back({{"particles", static_cast<long>(p.particles)},
@@ -285,7 +371,7 @@ int run_scale(const ScaleOptions& o) {
                            {"tolerance", p.tolerance},
                            {"peak_rss_bytes", static_cast<long>(p.rss)},
                            {"rss_bytes_per_particle", p.rss / p.particles},
-                           {"state_bytes_per_particle", p.state_bpp},
+                           {"state_bytes_per_particle", std::isfinite(p.state_bpp) ? nlohmann::json(p.state_bpp) : nlohmann::json()},
                            {"parallel_efficiency", std::isfinite(p.efficiency) ? nlohmann::json(p.efficiency) : nlohmann::json()},
                            {"load_average", p.load},
                            {"child_cpu_seconds", p.cpu},
@@ -293,7 +379,9 @@ int run_scale(const ScaleOptions& o) {
   j["checks"] = checks;
   if (worst_time_slope > -1e30) {
     j["time_grows_at_most_linearly"] = worst_time_slope <= 1.05;  // fitted log-log slope (5% for noise)
-    j["state_memory_per_particle_flat_or_falling"] = worst_mem_slope <= 0.05;
+    // The dam break: the engine state's bytes per particle; a pour: peak RSS per particle.
+    j[o.scene.empty() ? "state_memory_per_particle_flat_or_falling" : "rss_memory_per_particle_flat_or_falling"] =
+        worst_mem_slope <= 0.05;
   }
   if (worst_eff < 1e30) {
     j["efficiency_2_threads_min_at_1e5_up"] = worst_eff;
@@ -307,7 +395,7 @@ int run_scale(const ScaleOptions& o) {
 
 void add_scale_command(Cli& cli) {
   auto o = std::make_shared<ScaleOptions>();
-  CLI::App* app = cli.add("scale", "Scaling study on the dam break: time, iterations and memory against particles and threads",
+  CLI::App* app = cli.add("scale", "Scaling study on the dam break or a pour (--scene): time, iterations and memory against particles and threads",
                           [o] { return run_scale(*o); });
   app->add_option("--min-particles", o->min_particles, "Smallest particle count (default 1e4)")
       ->check(CLI::Range(1e3, 1e8));
@@ -322,6 +410,13 @@ void add_scale_command(Cli& cli) {
   app->add_option("--repeats", o->repeats, "Runs per point (medians)")->check(CLI::Range(1, 100));
   app->add_option("--viscosity", o->viscosity, "Dynamic viscosity, Pa s (default 0: inviscid)")->check(CLI::Range(0.0, 1e5));
   app->add_option("--out", o->out, "Output folder (scale.csv, scale_time.png, scale_memory.png)");
+  app->add_option("--scene", o->scene, "A pour instead of the dam break: its liquid at each particle count")
+      ->check(CLI::ExistingFile);
+  app->add_option("--trajectory", o->trajectory, "With --scene: the trajectory CSV (default: the initialization's Q_C2)")
+      ->check(CLI::ExistingFile);
+  app->add_option("--point", o->point, "Internal: one pour point with this many particles, in this process")
+      ->check(CLI::Range(1.0, 1e8))
+      ->group("");
 }
 
 }  // namespace decant::cli

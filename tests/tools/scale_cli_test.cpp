@@ -42,3 +42,41 @@ TEST(ScaleCli, InvertedRangeFails) {
   EXPECT_NE(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("--min-particles"), std::string::npos) << r.out;
 }
+
+// --scene: the same study on a pour (small_pour at 1000 particles, 3 steps of a trajectory
+// written here: q_1 with joint 7 turning; no initialization run): the CSV row has the
+// pour's particle count and voxel, the engine-state column is empty (not visible through
+// the pass), the summary names the scene.
+TEST(ScaleCliScene, PourStudyWritesCsvPlotsAndSummary) {
+  const auto dir = std::filesystem::temp_directory_path() / ("decant_scale_pour_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  {
+    const double q1[7] = {-0.073107, 1.254208, 0.498040, -0.921704, 0.780916, 1.994395, 1.020278};
+    std::ofstream f(dir / "tip.csv");
+    f << "time,iiwa_joint_1,iiwa_joint_2,iiwa_joint_3,iiwa_joint_4,iiwa_joint_5,iiwa_joint_6,iiwa_joint_7\n";
+    for (int i = 0; i <= 120; ++i) {
+      f << 0.01 * i;
+      for (int j = 0; j < 7; ++j) f << ',' << q1[j] + (j == 6 ? 0.01 * i : 0.0);
+      f << '\n';
+    }
+  }
+  const std::string scene = std::string(DECANT_TEST_DATA_DIR) + "/scenes/small_pour.json";
+  const auto r = run_decant("--quiet scale --scene " + scene + " --trajectory " + (dir / "tip.csv").string() +
+                              " --min-particles 1000 --max-particles 1000 --points 1 --steps 3 --repeats 1 "
+                              "--threads-list 1 --out " + dir.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("small_pour.json"), std::string::npos) << r.out;
+  std::ifstream csv(dir / "scale.csv");
+  std::string header, row;
+  ASSERT_TRUE(std::getline(csv, header));
+  ASSERT_TRUE(std::getline(csv, row));
+  // particles within the fill's discretization of 1000; the voxel is the pour's (cm scale)
+  const long particles = std::stol(row.substr(0, row.find(',')));
+  EXPECT_GT(particles, 700);
+  EXPECT_LT(particles, 1300);
+  const double voxel = std::stod(row.substr(row.find(',') + 1));
+  EXPECT_GT(voxel, 0.005);
+  EXPECT_LT(voxel, 0.02);
+  EXPECT_GT(std::filesystem::file_size(dir / "scale_time.png"), 1000u);
+  std::filesystem::remove_all(dir);
+}
