@@ -655,7 +655,9 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
     const std::string p = "/planner";
     if (r.object(*pl, p)) {
       r.known_fields(*pl, p, {"hint_weight_pass1", "hint_weight_pass2", "window", "fit_epsilon",
-                              "max_iterations", "stop_epsilon", "safety_margin", "trust_weight"});
+                              "max_iterations", "stop_epsilon", "safety_margin", "trust_weight", "pour_tilt",
+                              "end_tilt", "tilt_weight", "hold_weight", "spill_tilt", "spill_radius",
+                              "spill_weight"});
       auto& q = sc.planner;
       q.hint_weight_pass1 = r.number(*pl, p, "hint_weight_pass1", q.hint_weight_pass1, non_negative, "a weight w >= 0");
       q.hint_weight_pass2 = r.number(*pl, p, "hint_weight_pass2", q.hint_weight_pass2, non_negative, "a weight w >= 0");
@@ -667,6 +669,18 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
       q.stop_epsilon = r.number(*pl, p, "stop_epsilon", q.stop_epsilon, positive, "a stopping threshold > 0 (rad)");
       q.safety_margin = r.number(*pl, p, "safety_margin", q.safety_margin, non_negative, "a margin >= 0 (m)");
       q.trust_weight = r.number(*pl, p, "trust_weight", q.trust_weight, non_negative, "a weight w >= 0 (1/rad²)");
+      const auto open_tilt = [](double v) { return v > 0 && v < 3.14159265358979323846; };
+      const auto closed_tilt = [](double v) { return v >= 0 && v <= 3.14159265358979323846; };
+      q.pour_tilt = r.number(*pl, p, "pour_tilt", q.pour_tilt, open_tilt,
+                             "a tilt of the container axis from up in (0, π) rad (π/2: horizontal)");
+      q.end_tilt = r.number(*pl, p, "end_tilt", q.pour_tilt, closed_tilt,
+                            "a tilt of the container axis from up in [0, π] rad");
+      q.tilt_weight = r.number(*pl, p, "tilt_weight", q.tilt_weight, non_negative, "a weight w >= 0");
+      q.hold_weight = r.number(*pl, p, "hold_weight", q.hold_weight, non_negative, "a weight w >= 0 (1/m²)");
+      q.spill_tilt = r.number(*pl, p, "spill_tilt", q.spill_tilt, open_tilt,
+                              "a tilt of the container axis from up in (0, π) rad");
+      q.spill_radius = r.number(*pl, p, "spill_radius", q.spill_radius, positive, "a radius > 0 (m)");
+      q.spill_weight = r.number(*pl, p, "spill_weight", q.spill_weight, non_negative, "a weight w >= 0");
     }
   }
 
@@ -777,7 +791,10 @@ std::string describe_scene(const Scene& s) {
   j["planner"] = {{"hint_weight_pass1", s.planner.hint_weight_pass1}, {"hint_weight_pass2", s.planner.hint_weight_pass2},
                   {"window", s.planner.window}, {"fit_epsilon", s.planner.fit_epsilon},
                   {"max_iterations", s.planner.max_iterations}, {"stop_epsilon", s.planner.stop_epsilon}, {"trust_weight", s.planner.trust_weight},
-                  {"safety_margin", s.planner.safety_margin}};
+                  {"safety_margin", s.planner.safety_margin}, {"pour_tilt", s.planner.pour_tilt},
+                  {"end_tilt", s.planner.end_tilt}, {"tilt_weight", s.planner.tilt_weight},
+                  {"hold_weight", s.planner.hold_weight}, {"spill_tilt", s.planner.spill_tilt},
+                  {"spill_radius", s.planner.spill_radius}, {"spill_weight", s.planner.spill_weight}};
   j["outputs"] = {{"directory", s.outputs.directory.string()}, {"frames", s.outputs.frames},
                   {"frame_every", s.outputs.frame_every}, {"trajectory", s.outputs.trajectory}};
   return j.dump(2);

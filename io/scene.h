@@ -126,6 +126,15 @@ struct PlannerSpec {
   double stop_epsilon = 1e-3;      // stop when ‖Q_C(k-1) − Q_C(k)‖ < this (rad)
   double safety_margin = 0.01;     // ε of c_obs (m)
   double trust_weight = 0.0;       // w of c_trust around Q_C(k-1) in refinement (planner/energies/trust_region.h); 0: the paper
+  // The pour (planner/energies/tilt.h; tilt = angle of the container axis from up, rad).
+  // Defaults: the paper (horizontal at P, phase 2 free, no spill guard).
+  double pour_tilt = 1.5707963267948966;  // c_orient's tilt at P, (0, π)
+  double end_tilt = 1.5707963267948966;   // c_tilt's tilt at N (default: pour_tilt), [0, π]
+  double tilt_weight = 0.0;               // w of c_tilt (phase-2 schedule pour_tilt -> end_tilt)
+  double hold_weight = 0.0;               // w of c_hold (c_hint over phase 2, initialization)
+  double spill_tilt = 1.5707963267948966; // c_spill's largest tilt away from the target, (0, π)
+  double spill_radius = 0.05;             // m: "near the target" for c_spill, > 0
+  double spill_weight = 0.0;              // w of c_spill
 };
 
 struct OutputSpec {

@@ -50,6 +50,13 @@ planner::PouringProblem scene_to_problem(const Scene& scene, const ProblemOption
   p.hint_weight_pass1 = scene.planner.hint_weight_pass1;
   p.hint_weight_pass2 = scene.planner.hint_weight_pass2;
   p.safety_margin = scene.planner.safety_margin;
+  p.pour_tilt = scene.planner.pour_tilt;
+  p.end_tilt = scene.planner.end_tilt;
+  p.spill_tilt = scene.planner.spill_tilt;
+  p.spill_radius = scene.planner.spill_radius;
+  p.weights.tilt = scene.planner.tilt_weight;
+  p.weights.hold = scene.planner.hold_weight;
+  p.weights.spill = scene.planner.spill_weight;
   p.q1 = r.start.size() == 0 ? Eigen::VectorXd::Zero(p.robot.dofs()) : r.start;
   p.fill_limits_from_robot();
   try {

@@ -9,6 +9,7 @@
 #include "planner/energies/obstacle.h"
 #include "planner/energies/pouring.h"
 #include "planner/energies/smooth.h"
+#include "planner/energies/tilt.h"
 
 namespace decant::planner {
 
@@ -21,6 +22,11 @@ void add_initialization_energies(TrajectoryOptimizer& opt, const PouringProblem&
   opt.add_energy(std::make_unique<OrientEnergy>(w.orient));
   opt.add_energy(std::make_unique<DirectionEnergy>(w.dir));
   if (hint_weight > 0) opt.add_energy(std::make_unique<HintEnergy>(hint_weight));
+  // The pour terms of energies/tilt.h (0: off, the paper). c_hold extends c_hint over
+  // phase 2, so it is an initialization term like c_hint.
+  if (w.tilt > 0) opt.add_energy(std::make_unique<TiltScheduleEnergy>(w.tilt));
+  if (w.spill > 0) opt.add_energy(std::make_unique<SpillGuardEnergy>(w.spill));
+  if (w.hold > 0 && hint_weight > 0) opt.add_energy(std::make_unique<HoldEnergy>(w.hold));
 }
 
 PhaseEndReport phase_end(TrajectoryKinematics& kin, const Eigen::MatrixXd& q) {

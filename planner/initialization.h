@@ -25,8 +25,9 @@
 
 namespace decant::planner {
 
-// Adds obs_static, obs_self, smooth, orient, dir (weights from problem.weights) and, if
-// hint_weight > 0, hint with that weight.
+// Adds obs_static, obs_self, smooth, orient, dir (weights from problem.weights), tilt and
+// spill if their weights are > 0, and, if hint_weight > 0, hint with that weight and hold
+// (if its weight is > 0; energies/tilt.h). The refinement passes hint_weight = 0.
 void add_initialization_energies(TrajectoryOptimizer& opt, const PouringProblem& problem,
                                  double hint_weight);
 

@@ -1,6 +1,7 @@
 #include "planner/problem.h"
 
 #include <cmath>
+#include <utility>
 
 #include "kernels/error.h"
 
@@ -23,6 +24,8 @@ void PouringProblem::fill_limits_from_robot() {
 }
 
 namespace {
+constexpr double kPi = 3.14159265358979323846;
+
 void check_vector(const Eigen::VectorXd& v, int d, const char* what, bool allow_inf) {
   if (v.size() != d) fail("problem: ", what, " has ", v.size(), " entries; expected D = ", d);
   for (int k = 0; k < d; ++k)
@@ -77,6 +80,16 @@ void PouringProblem::validate() const {
     fail("problem: the opening centres must be finite");
   if (!(hint_height >= 0) || !std::isfinite(hint_height))
     fail("problem: hint height must be a finite number >= 0 (m), got ", hint_height);
+  if (!(pour_tilt > 0 && pour_tilt < kPi))
+    fail("problem: pour tilt must lie in (0, π) rad, got ", pour_tilt);
+  if (!(end_tilt >= 0 && end_tilt <= kPi)) fail("problem: end tilt must lie in [0, π] rad, got ", end_tilt);
+  if (!(spill_tilt > 0 && spill_tilt < kPi))
+    fail("problem: spill tilt must lie in (0, π) rad, got ", spill_tilt);
+  if (!(spill_radius > 0) || !std::isfinite(spill_radius))
+    fail("problem: spill radius must be > 0 (m), got ", spill_radius);
+  for (const auto& [name, w] : {std::pair{"orient", weights.orient}, {"dir", weights.dir}, {"tilt", weights.tilt},
+                                {"hold", weights.hold}, {"spill", weights.spill}})
+    if (!(w >= 0) || !std::isfinite(w)) fail("problem: the weight of c_", name, " must be >= 0, got ", w);
   if (std::abs(source_axis().norm() - 1.0) > 1e-6)
     fail("problem: the source opening frame's z axis has length ", source_axis().norm(),
          "; expected a rotation matrix");

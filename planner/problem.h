@@ -63,6 +63,11 @@ struct EnergyWeights {
   double smooth = 1.0;    // c_smooth
   double orient = 1.0;    // c_orient
   double dir = 1.0;       // c_dir
+  // Terms that keep a pour going and stop it starting early (not in the paper; 0 = off,
+  // the paper's objective; planner/energies/tilt.h):
+  double tilt = 0.0;      // c_tilt: phase-2 tilt schedule from pour_tilt to end_tilt
+  double hold = 0.0;      // c_hold: c_hint over phase 2 (initialization passes only)
+  double spill = 0.0;     // c_spill: tilt at most spill_tilt while away from the target
 };
 
 struct PouringProblem {
@@ -79,6 +84,16 @@ struct PouringProblem {
   // the rim-plane centre is out of reach of a horizontal container (planner/hint_target.h
   // computes the height; 0: the paper's c_Os0). c_dir and c_guide* aim at c_Os0.
   double hint_height = 0.0;  // m, >= 0
+
+  // Tilt θ = the angle between the container axis and Z (0 upright, π/2 horizontal, π
+  // upside down), cos θ = Zᵀa. c_orient asks for θ = pour_tilt at row P (the paper: π/2,
+  // "turn O^d about a horizontal axis (e.g. 90°)"); c_tilt asks for a tilt turning
+  // linearly from pour_tilt at row P to end_tilt at row N-1; c_spill keeps θ <= spill_tilt
+  // while the opening is more than spill_radius (horizontally) from c_Os0.
+  double pour_tilt = 1.5707963267948966;   // rad, in (0, π)
+  double end_tilt = 1.5707963267948966;    // rad, in [0, π]
+  double spill_tilt = 1.5707963267948966;  // rad, in (0, π)
+  double spill_radius = 0.05;              // m, > 0
 
   double duration = 15.0;        // T (s)
   double dt = 0.01;              // Δt (s)

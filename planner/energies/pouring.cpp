@@ -3,13 +3,17 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <cmath>
+
 namespace decant::planner {
 
 double OrientEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const {
   const int p = kin.problem().phase_steps();
-  const double az = kin.axis(p).z();
-  if (grad) grad->row(p) += (2.0 * weight_ * az) * kin.axis_jacobian(p).row(2);
-  return weight_ * az * az;
+  // The paper's (Zᵀa)² for pour_tilt = π/2 exactly (std::cos gives 6e-17 there).
+  const double tilt = kin.problem().pour_tilt;
+  const double e = kin.axis(p).z() - (tilt == 1.5707963267948966 ? 0.0 : std::cos(tilt));
+  if (grad) grad->row(p) += (2.0 * weight_ * e) * kin.axis_jacobian(p).row(2);
+  return weight_ * e * e;
 }
 
 double DirectionEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const {

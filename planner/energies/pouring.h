@@ -4,7 +4,9 @@
 //
 // a(q) = R_Od(q)·z is the container axis, c(q) = T_Od(q)·c_Od the source opening centre,
 // Z = (0,0,1) = −gravity, c_Os0 the target opening centre:
-//   c_orient = (Zᵀ a(q_P))²                         the axis is horizontal at P
+//   c_orient = (Zᵀ a(q_P) − cos θ_P)²               the axis is at tilt θ_P at P: the
+//                                                   paper's horizontal for θ_P = π/2
+//                                                   (problem.pour_tilt, energies/tilt.h)
 //   c_dir    = Σ_{i=1}^{P} ((c_Os0 − c(q_i)) ×₂ a(q_i))²   ×₂: 2-D cross of the x,y parts
 //   c_hint   = w ‖h_Os0 − c(q_P)‖²                   w = 1e3 in pass 1, 0.1 in pass 2
 // h_Os0 = problem.hint_target() = c_Os0 + h·Z: the paper's c_Os0 raised to where a

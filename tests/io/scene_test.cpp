@@ -4,10 +4,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
 #include "io/mesh_loader.h"
+#include "io/scene_to_problem.h"
 #include "planner/collision_spheres.h"
 #include "planner/vdb_distance_field.h"
 
@@ -201,4 +203,41 @@ TEST(Scene, AllProblemsAtOnce) {
                           "/planner/window"})
       EXPECT_TRUE(ptrs.count(p)) << p << " missing in:\n" << e.what();
   }
+}
+
+// The pour terms (planner/energies/tilt.h): defaults are the paper's (horizontal at P,
+// every extra weight 0); end_tilt follows pour_tilt unless given; each field reaches the
+// problem; out-of-range tilts are refused with the field's pointer.
+TEST(Scene, PourFieldsDefaultsAndRange) {
+  {
+    const io::Scene s = io::load_scene(write("pour_default.json", planning_scene()), quick());
+    EXPECT_DOUBLE_EQ(s.planner.pour_tilt, M_PI / 2);
+    EXPECT_DOUBLE_EQ(s.planner.end_tilt, M_PI / 2);
+    EXPECT_EQ(s.planner.tilt_weight, 0.0);
+    EXPECT_EQ(s.planner.hold_weight, 0.0);
+    EXPECT_EQ(s.planner.spill_weight, 0.0);
+    const io::Scene t = io::load_scene(
+        write("pour_tilt_only.json", planning_scene("", R"(, "planner": {"pour_tilt": 2.0})")), quick());
+    EXPECT_DOUBLE_EQ(t.planner.pour_tilt, 2.0);
+    EXPECT_DOUBLE_EQ(t.planner.end_tilt, 2.0);
+  }
+  const io::Scene s = io::load_scene(
+      write("pour_all.json", planning_scene("", R"(, "planner": {"pour_tilt": 1.8, "end_tilt": 2.4,
+        "tilt_weight": 10, "hold_weight": 100, "spill_tilt": 0.9, "spill_radius": 0.03, "spill_weight": 5})")));
+  const planner::PouringProblem p = io::scene_to_problem(s);
+  EXPECT_DOUBLE_EQ(p.pour_tilt, 1.8);
+  EXPECT_DOUBLE_EQ(p.end_tilt, 2.4);
+  EXPECT_DOUBLE_EQ(p.spill_tilt, 0.9);
+  EXPECT_DOUBLE_EQ(p.spill_radius, 0.03);
+  EXPECT_DOUBLE_EQ(p.weights.tilt, 10);
+  EXPECT_DOUBLE_EQ(p.weights.hold, 100);
+  EXPECT_DOUBLE_EQ(p.weights.spill, 5);
+  expect_issue(write("pour_tilt_pi.json", planning_scene("", R"(, "planner": {"pour_tilt": 3.2})")),
+               "/planner/pour_tilt", "expected a tilt of the container axis from up in (0, π) rad");
+  expect_issue(write("end_tilt_neg.json", planning_scene("", R"(, "planner": {"end_tilt": -0.1})")),
+               "/planner/end_tilt", "in [0, π] rad");
+  expect_issue(write("spill_radius_0.json", planning_scene("", R"(, "planner": {"spill_radius": 0})")),
+               "/planner/spill_radius", "a radius > 0 (m)");
+  expect_issue(write("tilt_weight_neg.json", planning_scene("", R"(, "planner": {"tilt_weight": -1})")),
+               "/planner/tilt_weight", "a weight w >= 0");
 }

@@ -13,6 +13,7 @@
 #include "planner/energies/obstacle.h"
 #include "planner/energies/pouring.h"
 #include "planner/energies/smooth.h"
+#include "planner/energies/tilt.h"
 #include "planner/energies/trajectory_kinematics.h"
 #include "planner/optimizer.h"
 #include "planner/vdb_distance_field.h"
@@ -86,6 +87,122 @@ TEST(Energies, HintGradient) {
   const PouringProblem p = toy_problem();
   HintEnergy e(1e3);
   EXPECT_GT(check_energy(e, p, 4), 0);
+}
+
+// c_orient toward a tilt past horizontal (problem.pour_tilt, energies/tilt.h).
+TEST(Energies, OrientTowardAGivenTilt) {
+  PouringProblem p = toy_problem();
+  p.pour_tilt = 2.0;  // 115° from up: the axis 25° below horizontal
+  OrientEnergy e(1.0);
+  check_energy(e, p, 21);
+  TrajectoryKinematics kin(p);
+  // Upright (a_z = 1): (1 − cos θ_P)². Horizontal (a_z = 0): cos²θ_P.
+  EXPECT_NEAR(eval(e, kin, Eigen::MatrixXd::Zero(p.steps(), p.dofs())), std::pow(1.0 - std::cos(2.0), 2), 1e-12);
+  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(p.steps(), p.dofs());
+  q.col(3).setConstant(M_PI / 2);
+  EXPECT_NEAR(eval(e, kin, q), std::pow(std::cos(2.0), 2), 1e-12);
+  // The tilt itself: the pitch joints tilt the tip by their sum about y, so j4 = 2.0 rad
+  // gives 0 (to rounding).
+  q.col(3).setConstant(2.0);
+  EXPECT_NEAR(eval(e, kin, q), 0.0, 1e-24);
+}
+
+TEST(Energies, TiltScheduleGradientAndValue) {
+  PouringProblem p = toy_problem();  // N = 11, P = 5: rows 6..10 are phase 2 (M = 5)
+  p.pour_tilt = 1.9;
+  p.end_tilt = 2.6;
+  TiltScheduleEnergy e(3.0);
+  EXPECT_GT(check_energy(e, p, 22), 0);
+  const int P = p.phase_steps(), M = p.steps() - 1 - P;
+  EXPECT_DOUBLE_EQ(TiltScheduleEnergy::scheduled_tilt(p, P), 1.9);
+  EXPECT_DOUBLE_EQ(TiltScheduleEnergy::scheduled_tilt(p, p.steps() - 1), 2.6);
+  // Upright at every row (a_z = 1): w/M Σ (1 − cos θ*(i))², θ* linear in i.
+  TrajectoryKinematics kin(p);
+  double expected = 0;
+  for (int i = P + 1; i < p.steps(); ++i) expected += std::pow(1.0 - std::cos(1.9 + 0.7 * (i - P) / M), 2);
+  EXPECT_NEAR(eval(e, kin, Eigen::MatrixXd::Zero(p.steps(), p.dofs())), 3.0 / M * expected, 1e-12);
+  // Following the schedule exactly (tip pitch = θ*(i) through j4): 0.
+  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(p.steps(), p.dofs());
+  for (int i = P + 1; i < p.steps(); ++i) q(i, 3) = TiltScheduleEnergy::scheduled_tilt(p, i);
+  EXPECT_NEAR(eval(e, kin, q), 0.0, 1e-24);
+}
+
+TEST(Energies, HoldGradientAndValue) {
+  PouringProblem p = toy_problem();
+  p.hint_height = 0.05;
+  HoldEnergy e(50.0);
+  EXPECT_GT(check_energy(e, p, 23), 0);
+  // A constant trajectory: w ‖h_Os0 − c(q_1)‖² (the mean over phase-2 rows of one value).
+  TrajectoryKinematics kin(p);
+  const Eigen::MatrixXd q = Eigen::MatrixXd::Zero(p.steps(), p.dofs());
+  kin.compute(q);
+  const double d2 = (p.hint_target() - kin.opening(0)).squaredNorm();
+  EXPECT_NEAR(eval(e, kin, q), 50.0 * d2, 1e-12 * 50.0 * d2);
+}
+
+TEST(Energies, SpillGuardGate) {
+  // g is 0 up to r, 1 from 2r, C¹: its slope matches central differences everywhere and
+  // is continuous at both knots (0 there). Tolerance away from the knots: truncation
+  // h²/6·|g‴| = 1e-14/6·12/r³ ≈ 3e-10 and rounding 1e-16/h = 1e-9, far below 1e-6. At a
+  // knot g″ jumps by 6/r², so a central difference there is off by ~1.5h/r² ≈ 1e-4: the
+  // knots are checked by the slope's limit instead.
+  const double r = 0.04;
+  for (double d : {0.0, 0.02, 0.045, 0.06, 0.075, 0.1}) {
+    double slope = 0;
+    const double g = SpillGuardEnergy::gate(d, r, &slope);
+    EXPECT_GE(g, 0.0);
+    EXPECT_LE(g, 1.0);
+    const double h = 1e-7;
+    const double fd = (SpillGuardEnergy::gate(d + h, r) - SpillGuardEnergy::gate(d - h, r)) / (2 * h);
+    EXPECT_NEAR(slope, fd, 1e-6) << "d = " << d;
+  }
+  EXPECT_EQ(SpillGuardEnergy::gate(r, r), 0.0);
+  EXPECT_EQ(SpillGuardEnergy::gate(2 * r, r), 1.0);
+  for (double d : {r, 2 * r}) {  // slope → 0 from both sides: 6x(1 − x)/r at x = 1e-9
+    double below = 1, above = 1;
+    SpillGuardEnergy::gate(d - 1e-9 * r, r, &below);
+    SpillGuardEnergy::gate(d + 1e-9 * r, r, &above);
+    EXPECT_LT(std::abs(below), 1e-6);
+    EXPECT_LT(std::abs(above), 1e-6);
+  }
+  EXPECT_DOUBLE_EQ(SpillGuardEnergy::gate(1.5 * r, r), 0.5);
+}
+
+TEST(Energies, SpillGuardGradientAndValue) {
+  PouringProblem p = toy_problem();
+  p.spill_tilt = 0.3;     // most random samples tilt past it: the hinge is active
+  p.spill_radius = 0.15;  // the opening's distance from the target's axis spans the gate
+  SpillGuardEnergy e(2.0);
+  EXPECT_GT(check_energy(e, p, 24, 8), 0);
+  // Some sampled rows must lie on the gate's slope (0 < g < 1), or that part is untested.
+  {
+    TrajectoryKinematics kin(p);
+    std::mt19937 rng(24);
+    int on_slope = 0;
+    for (int s = 0; s < 8; ++s) {
+      kin.compute(random_trajectory(p, rng, 0.8));
+      for (int i = 1; i <= p.phase_steps(); ++i) {
+        const double g = SpillGuardEnergy::gate((kin.opening(i) - p.target_opening).head<2>().norm(), p.spill_radius);
+        on_slope += g > 0 && g < 1;
+      }
+    }
+    EXPECT_GT(on_slope, 0);
+  }
+  TrajectoryKinematics kin(p);
+  Eigen::MatrixXd q = Eigen::MatrixXd::Zero(p.steps(), p.dofs());
+  // Upright: never past the spill angle: 0.
+  EXPECT_EQ(eval(e, kin, q), 0.0);
+  // Horizontal on every row, θ_s = 60° (cos 0.5), far from the target (r tiny, g = 1):
+  // w/P Σ_{i=1}^{P} 0.5² = 0.25 w.
+  p.spill_tilt = M_PI / 3;
+  p.spill_radius = 1e-4;
+  q.col(3).setConstant(M_PI / 2);
+  TrajectoryKinematics kin2(p);
+  EXPECT_NEAR(eval(e, kin2, q), 0.25 * 2.0, 1e-12);
+  // The same with the whole plane "near" the target (r huge, g = 0): no penalty.
+  p.spill_radius = 1e3;
+  TrajectoryKinematics kin3(p);
+  EXPECT_EQ(eval(e, kin3, q), 0.0);
 }
 
 TEST(Energies, StaticObstacleGradientPlaneInCollision) {
