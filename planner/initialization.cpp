@@ -23,10 +23,13 @@ void add_initialization_energies(TrajectoryOptimizer& opt, const PouringProblem&
   opt.add_energy(std::make_unique<DirectionEnergy>(w.dir));
   if (hint_weight > 0) opt.add_energy(std::make_unique<HintEnergy>(hint_weight));
   // The pour terms of energies/tilt.h (0: off, the paper). c_hold extends c_hint over
-  // phase 2, so it is an initialization term like c_hint.
-  if (w.tilt > 0) opt.add_energy(std::make_unique<TiltScheduleEnergy>(w.tilt));
+  // phase 2, so it is an initialization term like c_hint. c_tilt: add_phase2_energies.
   if (w.spill > 0) opt.add_energy(std::make_unique<SpillGuardEnergy>(w.spill));
   if (w.hold > 0 && hint_weight > 0) opt.add_energy(std::make_unique<HoldEnergy>(w.hold));
+}
+
+void add_phase2_energies(TrajectoryOptimizer& opt, const PouringProblem& problem) {
+  if (problem.weights.tilt > 0) opt.add_energy(std::make_unique<TiltScheduleEnergy>(problem.weights.tilt));
 }
 
 PhaseEndReport phase_end(TrajectoryKinematics& kin, const Eigen::MatrixXd& q) {
@@ -90,6 +93,7 @@ InitializationResult initialize(const PouringProblem& problem) {
   }
 
   if (hint) hint->set_weight(problem.hint_weight_pass2);
+  add_phase2_energies(opt, problem);
   SolveOutcome p2 = opt.solve(res.q_c1, "pass2");
   res.pass2_run = true;
   res.q_c2 = std::move(p2.trajectory);

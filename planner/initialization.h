@@ -25,11 +25,16 @@
 
 namespace decant::planner {
 
-// Adds obs_static, obs_self, smooth, orient, dir (weights from problem.weights), tilt and
-// spill if their weights are > 0, and, if hint_weight > 0, hint with that weight and hold
-// (if its weight is > 0; energies/tilt.h). The refinement passes hint_weight = 0.
+// Adds obs_static, obs_self, smooth, orient, dir (weights from problem.weights), spill if
+// its weight is > 0, and, if hint_weight > 0, hint with that weight and hold (if its
+// weight is > 0; energies/tilt.h). The refinement passes hint_weight = 0.
 void add_initialization_energies(TrajectoryOptimizer& opt, const PouringProblem& problem,
                                  double hint_weight);
+// Adds tilt (the phase-2 schedule of energies/tilt.h) if its weight is > 0: in pass 2 and
+// the refinement, not in pass 1. Why: pass 1 starts from q_i = q_1, where the schedule's
+// error is large on every phase-2 row; with it, pass 1 on the bundled bottle stopped on
+// ftol 52 mm from the hint target (204 evaluations) instead of within the 1 cm tolerance.
+void add_phase2_energies(TrajectoryOptimizer& opt, const PouringProblem& problem);
 
 // What the source container does at row P of a trajectory.
 struct PhaseEndReport {

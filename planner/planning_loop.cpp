@@ -247,6 +247,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     const double cpu = process_cpu_seconds();
     TrajectoryOptimizer opt(problem);
     add_initialization_energies(opt, problem, /*hint_weight=*/0.0);
+    add_phase2_energies(opt, problem);
     opt.add_energy(std::move(guide));
     if (options.trust_weight > 0) opt.add_energy(std::make_unique<TrustRegionEnergy>(current.q, options.trust_weight));
     if (options.progress) options.progress({"iteration " + std::to_string(k) + ": optimize", 0, 1});

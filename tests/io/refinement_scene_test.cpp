@@ -5,6 +5,8 @@
 // refinement iteration each.
 #include <gtest/gtest.h>
 
+#include <iostream>
+
 #include "io/scene.h"
 #include "io/scene_to_liquid.h"
 #include "io/scene_to_problem.h"
@@ -63,4 +65,6 @@ TEST(SceneRefinement, BundledCupPoursNinetyPercentIntoTheGlass) {
                                                        << r.final_outcome.in_target;
   EXPECT_GE(r.final_outcome.in_target, 0.9);
   EXPECT_EQ(r.final_k, 3);
+  std::cout << "cup: in the glass Q_C2 " << q_c2.in_target << ", Q_C3 " << r.iterations[2].pass.outcome.in_target
+            << " (spilled " << r.iterations[2].pass.outcome.spilled << ")\n";
 }

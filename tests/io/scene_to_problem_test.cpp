@@ -178,8 +178,11 @@ TEST_F(BundledIiwaBottleGlassScene, TwoPassInitialization) {
   EXPECT_LT(r.pass1_end.hint_distance, 0.01) << r.infeasible;
   EXPECT_LT(r.pass1_end.horizontal_offset, 0.01) << r.infeasible;
   ASSERT_TRUE(r.pass2_run) << r.infeasible;
-  EXPECT_LT(r.pass1_end.axis_tilt_deg, 5.0);
-  EXPECT_LT(r.pass2_end.axis_tilt_deg, 5.0);
+  // The axis at P: the scene's pour_tilt (c_orient, energies/tilt.h), within the issue's
+  // 5°; axis_tilt_deg is the angle from the horizontal plane.
+  const double want = std::abs(p.pour_tilt * 180.0 / M_PI - 90.0);
+  EXPECT_NEAR(r.pass1_end.axis_tilt_deg, want, 5.0);
+  EXPECT_NEAR(r.pass2_end.axis_tilt_deg, want, 5.0);
   const double slack1 = expect_feasible(p, r.q_c1);
   const double slack2 = expect_feasible(p, r.q_c2);
   std::cout << "bundled scene: hint target " << p.hint_height * 1000
