@@ -51,7 +51,7 @@ TEST(SceneRefinement, FirstRefinementLandsMoreLiquidInTheTarget) {
 // terms (energies/tilt.h: turn on to 120° through phase 2, no tilt past 50° until the cup
 // is over the glass) make Q_C2 pour; the refinement within its trust region lands the
 // little that Q_C2 spilled. Counts of the same 1,458 particles, deterministic simulation:
-// exact comparisons. Measured: Q_C2 97.7%, Q_C3 98.8% (load 10).
+// exact comparisons. Measured: Q_C2 92.8%, Q_C3 94.7% (33 s of CPU time).
 TEST(SceneRefinement, BundledCupPoursNinetyPercentIntoTheGlass) {
   const io::Scene scene = io::load_scene(DECANT_TEST_DATA_DIR "/../../bench/scenes/iiwa_cup_glass.json");
   ASSERT_DOUBLE_EQ(scene.liquid.viscosity, 0.01);
