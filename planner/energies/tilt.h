@@ -17,7 +17,7 @@
 // lower lip: the bundled bottle, half full, poured 0.1% into the glass in 15 s, and nothing
 // in (3) sees liquid that stops pouring, so refinement iterations slowly untilted the cup
 // scene (README, "The planning loop"). c_tilt makes phase 2 a continued turn, so liquid
-// keeps leaving, in initialization and refinement alike; c_hold is c_hint over phase 2
+// keeps leaving, from pass 2 on (initialization.h says why not in pass 1); c_hold is c_hint over phase 2
 // (the opening stays over the target while it turns; initialization passes only, like
 // c_hint — the refinement's c_guide* takes over). And since c_dir and c_hint shape the
 // approach and the tilt together, a full cup crossed its spill angle (≈ 60°) on the way
