@@ -223,7 +223,8 @@ int run_converge(const ConvergeOptions& o, const Globals& g) {
   });
 
   io::Plot dplot;
-  dplot.title = "Mean surface distance to the finest run (" + std::to_string(finest.particles) + " particles)";
+  dplot.title = "Surface distance to the finest run (" + std::to_string(finest.particles) + " particles)";
+  dplot.legend = io::LegendPlace::top_left;
   dplot.x = io::PlotAxis("time (s)");
   dplot.y = io::PlotAxis("mean surface distance (m)", true);
   for (std::size_t r = 0; r + 1 < runs.size(); ++r) {
@@ -236,9 +237,9 @@ int run_converge(const ConvergeOptions& o, const Globals& g) {
   if (!dplot.series.empty()) io::write_plot_png(dir / "converge.png", dplot);
 
   io::Plot splot;
-  splot.title = "Particles whose streamline fits a quadratic within epsilon (valid S2)";
+  splot.title = "Particles with a valid S2 (streamline fits a quadratic)";
   splot.x = io::PlotAxis("particles", true);
-  splot.y = io::PlotAxis("particles", true);
+  splot.y = io::PlotAxis("particles with a valid S2", true);
   splot.legend = io::LegendPlace::top_left;
   std::vector<double> n, v, half;
   for (const Run& run : runs) {
