@@ -240,9 +240,11 @@ int run_scale(const ScaleOptions& o) {
   io::ensure_directory(dir);
   std::filesystem::path trajectory = o.trajectory;
   std::string what = "Dam break";
+  double viscosity = o.viscosity;
   if (!o.scene.empty()) {
     const io::Scene scene = io::load_scene(o.scene);  // a bad scene fails here, before any child
     what = scene.name;
+    viscosity = scene.liquid.viscosity;  // a pour has its scene's liquid (--viscosity is the dam break's)
     if (trajectory.empty()) {
       spdlog::info("decant scale: the two-pass initialization of {} (the first {} steps of its Q_C2 are simulated)",
                    o.scene, o.steps);
@@ -336,7 +338,7 @@ int run_scale(const ScaleOptions& o) {
       c["time_slope_max"] = max_slope(x, ms);
       c["time_slope_fit"] = fit_slope(x, ms);
       c["rss_per_particle_slope_max"] = max_slope(x, rss);
-      c["state_per_particle_slope_max"] = max_slope(x, st);
+      if (o.scene.empty()) c["state_per_particle_slope_max"] = max_slope(x, st);  // a pour: not measured
       checks[label] = c;
       worst_time_slope = std::max(worst_time_slope, c["time_slope_fit"].get<double>());
       worst_mem_slope = std::max(worst_mem_slope, fit_slope(x, o.scene.empty() ? st : rss));
@@ -359,7 +361,7 @@ int run_scale(const ScaleOptions& o) {
   j["memory_plot"] = std::filesystem::absolute(dir / "scale_memory.png").string();
   j["steps"] = o.steps;
   j["repeats"] = o.repeats;
-  j["viscosity"] = o.viscosity;
+  j["viscosity"] = viscosity;
   j["study"] = o.scene.empty() ? "dam break" : std::filesystem::absolute(o.scene).string();
   j["points"] = nlohmann::json::array();
   for (const Point& p : pts)
@@ -408,7 +410,7 @@ void add_scale_command(Cli& cli) {
   app->add_option("--steps", o->steps, "Steps of 1/60 s per run (medians over the steps after the first)")
       ->check(CLI::Range(2, 100000));
   app->add_option("--repeats", o->repeats, "Runs per point (medians)")->check(CLI::Range(1, 100));
-  app->add_option("--viscosity", o->viscosity, "Dynamic viscosity, Pa s (default 0: inviscid)")->check(CLI::Range(0.0, 1e5));
+  app->add_option("--viscosity", o->viscosity, "Dam break: dynamic viscosity, Pa s (default 0: inviscid; a pour has its scene's)")->check(CLI::Range(0.0, 1e5));
   app->add_option("--out", o->out, "Output folder (scale.csv, scale_time.png, scale_memory.png)");
   app->add_option("--scene", o->scene, "A pour instead of the dam break: its liquid at each particle count")
       ->check(CLI::ExistingFile);
