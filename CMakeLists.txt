@@ -25,6 +25,15 @@ if(DECANT_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+# Sanitizer builds compile at -O1 with line tables (-g1), whatever the build type: -O1 is
+# the optimisation ASan is usually run at (reports keep their frames), and GCC 12 at -O3
+# with instrumentation is slow to compile (io/vdb_frames.cpp alone took 6.8 min). These
+# options come after CMAKE_CXX_FLAGS_RELEASE on the command line, so they win.
+# Measured build times: README, "Reliability".
+option(DECANT_SANITIZE_O1 "Sanitizer builds at -O1 -g1 (OFF: the build type's flags)" ON)
+if((DECANT_SANITIZE OR DECANT_TSAN) AND DECANT_SANITIZE_O1)
+  add_compile_options(-O1 -g1)
+endif()
 # GCC 12 at -O3 with sanitizers warns "may be used uninitialized" inside libstdc++'s
 # std::regex and std::function (a known false positive: the instrumentation hides the
 # initialisation from its flow analysis); with -Werror that stopped the ASan build in
