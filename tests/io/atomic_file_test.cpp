@@ -57,3 +57,17 @@ TEST(AtomicFile, UnwritableDirectoryNamesThePath) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/x.txt"), std::string::npos);
   }
 }
+
+// A bare file name (no folder part): the folder synced after the rename is the working
+// directory. Checks the path without a parent; fsync itself cannot be observed from here
+// (its cost is measured in the README, "Reliability").
+TEST(AtomicFile, BareFileNameWritesIntoTheWorkingDirectory) {
+  auto d = fresh_dir("bare");
+  const fs::path cwd = fs::current_path();
+  fs::current_path(d);
+  EXPECT_NO_THROW(decant::io::write_text_atomically("b.txt", "bare\n"));
+  fs::current_path(cwd);
+  EXPECT_EQ(slurp(d / "b.txt"), "bare\n");
+  EXPECT_EQ(std::distance(fs::directory_iterator(d), fs::directory_iterator()), 1);
+  fs::remove_all(d);
+}
