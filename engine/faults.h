@@ -27,6 +27,31 @@
 
 namespace decant::engine {
 
+// The faults of a run of steps (a pass, a benchmark): what plan.json, simulate.json and
+// `decant bench --json` report (README, "Reliability"). Sums over steps, except max_cfl
+// (the largest of any substep) and escaped_particles (the most outside at the end of any
+// one step: StepStats counts the particles outside, not the departures).
+struct FaultTotals {
+  int steps = 0;                       // steps added
+  std::size_t non_finite = 0;          // NaN/Inf values (non-zero only in a failed step)
+  long pressure_unconverged = 0;       // substeps whose pressure solve ended above tolerance
+  int pressure_unconverged_steps = 0;  // steps with at least one such substep
+  std::size_t cfl_overruns = 0;        // particle-substeps beyond cfl voxels
+  double max_cfl = 0;                  // voxels
+  std::size_t escaped_particles = 0;   // max over steps
+  int first_escape_step = -1;          // the first step with a particle outside (-1: none)
+  void add(const StepStats& s) {
+    ++steps;
+    non_finite += s.non_finite;
+    pressure_unconverged += s.pressure_unconverged;
+    pressure_unconverged_steps += s.pressure_unconverged > 0 ? 1 : 0;
+    cfl_overruns += s.cfl_overruns;
+    max_cfl = max_cfl > s.max_cfl ? max_cfl : s.max_cfl;
+    if (s.escaped_particles > 0 && first_escape_step < 0) first_escape_step = s.step;
+    escaped_particles = escaped_particles > s.escaped_particles ? escaped_particles : s.escaped_particles;
+  }
+};
+
 // Relative residual above which a pressure solve invalidates the pass.
 inline constexpr double kPressureFailResidual = 1e-2;
 

@@ -90,6 +90,19 @@ MemoryEstimate estimate_memory(const Scene& scene, bool with_analysis) {
   return m;
 }
 
+MemoryEstimate estimate_block_memory(const Eigen::AlignedBox3d& liquid, double voxel_size, const std::string& driver) {
+  MemoryEstimate m;
+  m.driver = driver;
+  if (liquid.isEmpty() || !(voxel_size > 0)) return m;
+  const double spacing = 0.5 * voxel_size;  // 8 per voxel
+  m.particles = 1;
+  for (int a = 0; a < 3; ++a) m.particles *= std::ceil(liquid.sizes()[a] / spacing) + 1;
+  m.engine_bytes = kEngineBytesPerParticle * m.particles;
+  const engine::FluidModel defaults;
+  m.frame_bytes = kFrameBytesPerParticle * (defaults.max_frame_lag + 1) * m.particles;
+  return m;
+}
+
 std::string format_bytes(double b) {
   const char* units[] = {"B", "kB", "MB", "GB", "TB", "PB", "EB"};
   int u = 0;
@@ -157,5 +170,13 @@ void check_memory_budget(const Scene& scene, const MemoryEstimate& e, double bud
        " (estimated before seeding); expected at most the memory budget of ", format_bytes(budget), " (", source,
        "): coarsen /liquid/particle_spacing, lower the fill, or raise the budget with --memory-budget");
 }
+
+void check_memory_budget(const std::string& what, const MemoryEstimate& e, double budget, const std::string& source,
+                         const std::string& hint) {
+  if (e.total_bytes() <= budget) return;
+  fail(what, ": the run would need ", e.describe(), " (estimated before seeding); expected at most the memory budget of ",
+       format_bytes(budget), " (", source, ")", hint.empty() ? std::string() : ": " + hint);
+}
+
 
 }  // namespace decant::io

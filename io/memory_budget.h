@@ -19,6 +19,8 @@
 // Every figure rounds up; the estimate is an upper bound for the scenes in bench/ and tests/.
 #pragma once
 
+#include <Eigen/Geometry>
+
 #include <cstddef>
 #include <string>
 
@@ -40,6 +42,11 @@ struct MemoryEstimate {
 // `with_analysis`: the planning loop's streamline analysis runs beside the simulation.
 MemoryEstimate estimate_memory(const Scene& scene, bool with_analysis);
 
+// A block of liquid seeded 8 particles per voxel (kernels/seed.h: spacing h/2), e.g. the C
+// API's decant_simulator_create_box: (⌈size/spacing⌉ + 1) particles along each axis, the
+// engine's 300 B each, the frames in flight. `driver` names the parameter that sets it.
+MemoryEstimate estimate_block_memory(const Eigen::AlignedBox3d& liquid, double voxel_size, const std::string& driver);
+
 // Physical memory (sysconf), or the cgroup's memory.max when that is lower.
 double available_memory_bytes();
 
@@ -55,6 +62,11 @@ double parse_memory_budget(const std::string& text, const std::string& what);
 // memory budget Y (…)" when estimate.total_bytes() > budget_bytes.
 void check_memory_budget(const Scene& scene, const MemoryEstimate& estimate, double budget_bytes,
                          const std::string& budget_source);
+
+// The same for a run that is not a scene file: "WHAT: the run would need ~X (estimate);
+// expected at most the memory budget Y (SOURCE): HINT".
+void check_memory_budget(const std::string& what, const MemoryEstimate& estimate, double budget_bytes,
+                         const std::string& budget_source, const std::string& hint);
 
 // Bytes as "1.5 GB" (powers of 1000, three digits).
 std::string format_bytes(double bytes);

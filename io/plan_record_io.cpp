@@ -15,6 +15,34 @@ nlohmann::json outcome_to_json(const planner::Outcome& o) {
           {"particles", o.particles}};
 }
 
+nlohmann::json faults_to_json(const engine::FaultTotals& f) {
+  return {{"steps", f.steps},
+          {"non_finite", f.non_finite},
+          {"pressure_unconverged", f.pressure_unconverged},
+          {"pressure_unconverged_steps", f.pressure_unconverged_steps},
+          {"cfl_overruns", f.cfl_overruns},
+          {"max_cfl", number(f.max_cfl)},
+          {"escaped_particles", f.escaped_particles},
+          {"first_escape_step", f.first_escape_step}};
+}
+
+engine::FaultTotals faults_from_json(const nlohmann::json& j) {
+  engine::FaultTotals f;
+  try {
+    f.steps = j.at("steps").get<int>();
+    f.non_finite = j.at("non_finite").get<std::size_t>();
+    f.pressure_unconverged = j.at("pressure_unconverged").get<long>();
+    f.pressure_unconverged_steps = j.at("pressure_unconverged_steps").get<int>();
+    f.cfl_overruns = j.at("cfl_overruns").get<std::size_t>();
+    f.max_cfl = j.at("max_cfl").is_null() ? NAN : j.at("max_cfl").get<double>();
+    f.escaped_particles = j.at("escaped_particles").get<std::size_t>();
+    f.first_escape_step = j.at("first_escape_step").get<int>();
+  } catch (const nlohmann::json::exception& e) {
+    fail("plan record: faults entry is malformed: ", e.what());
+  }
+  return f;
+}
+
 nlohmann::json iteration_to_json(const planner::LoopIteration& it) {
   nlohmann::json energies = nlohmann::json::object();
   for (const auto& t : it.energies) energies[t.name] = number(t.value);
@@ -31,6 +59,7 @@ nlohmann::json iteration_to_json(const planner::LoopIteration& it) {
   j["streamlines"] = {{"valid", it.pass.valid_streamlines}, {"early_terms", it.pass.early_terms}};
   j["max_pressure_iterations"] = it.pass.max_pressure_iterations;
   j["analyser_bytes"] = it.pass.analyser_bytes;
+  j["faults"] = it.simulated ? faults_to_json(it.pass.faults) : nlohmann::json();
   j["solve"] = solve_record_to_json(it.solve);
   return j;
 }
@@ -66,6 +95,7 @@ planner::LoopIteration iteration_from_json(const nlohmann::json& j) {
       it.pass.outcome.spilled = o.at("spilled").get<double>();
       it.pass.outcome.particles = o.at("particles").get<std::size_t>();
     }
+    if (j.contains("faults") && !j.at("faults").is_null()) it.pass.faults = faults_from_json(j.at("faults"));
     const auto& s = j.at("seconds");
     it.pass.simulate_seconds = s.at("simulate").get<double>();
     it.pass.analyse_seconds = s.at("analyse").get<double>();

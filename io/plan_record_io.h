@@ -14,8 +14,14 @@
 //                    "streamlines": {"valid", "early_terms"},
 //                    "max_pressure_iterations": n,
 //                    "analyser_bytes": n,
+//                    "faults": <faults, below> | null (iteration 1: not simulated),
 //                    "solve": <solve record of io/solve_record_io.h>}, …],
 //    "final": {"outcome": {…}, "iteration": k}}
+// faults (engine/faults.h, FaultTotals; the same object in simulate.json and in
+// `decant bench dambreak --json`):
+//   {"steps": n, "non_finite": n, "pressure_unconverged": substeps,
+//    "pressure_unconverged_steps": n, "cfl_overruns": particle-substeps, "max_cfl": voxels,
+//    "escaped_particles": max over steps, "first_escape_step": step | -1}
 #pragma once
 
 #include <filesystem>
@@ -27,12 +33,15 @@
 namespace decant::io {
 
 nlohmann::json outcome_to_json(const planner::Outcome& o);
+nlohmann::json faults_to_json(const engine::FaultTotals& f);
+// Reads faults_to_json's object back; throws decant::Error naming the field.
+engine::FaultTotals faults_from_json(const nlohmann::json& j);
 nlohmann::json iteration_to_json(const planner::LoopIteration& it);
 // The whole plan.json document from the iterations so far (`result` may be partial: the
 // CLI rewrites plan.json after every iteration so a stopped run keeps what it finished).
 nlohmann::json plan_to_json(const planner::PlanResult& result);
 // Reads back what iteration_to_json wrote, enough to resume: k, delta_q, outcome,
-// seconds. The trajectory of an iteration is stored beside it (trajectory_kNN.csv).
+// seconds, faults (absent in records written before faults were recorded: zeros). The trajectory of an iteration is stored beside it (trajectory_kNN.csv).
 planner::LoopIteration iteration_from_json(const nlohmann::json& j);
 
 }  // namespace decant::io

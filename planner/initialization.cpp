@@ -46,10 +46,11 @@ PhaseEndReport phase_end(TrajectoryKinematics& kin, const Eigen::MatrixXd& q) {
   return r;
 }
 
-InitializationResult initialize(const PouringProblem& problem) {
+InitializationResult initialize(const PouringProblem& problem, const std::function<bool()>& cancelled) {
   const auto t0 = std::chrono::steady_clock::now();
   InitializationResult res;
   TrajectoryOptimizer opt(problem);
+  opt.set_cancel(cancelled);
   add_initialization_energies(opt, problem, problem.hint_weight_pass1);
   auto* hint = static_cast<HintEnergy*>(opt.energy("hint"));
 

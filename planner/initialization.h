@@ -17,6 +17,7 @@
 // add_initialization_energies(..., include_hint = false) plus its c_guide*.
 #pragma once
 
+#include <functional>
 #include <string>
 
 #include "planner/optimizer.h"
@@ -57,6 +58,8 @@ struct InitializationResult {
   double seconds = 0.0;        // both passes
 };
 
-InitializationResult initialize(const PouringProblem& problem);
+// `cancelled` (optional) is polled before every objective evaluation of both passes
+// (TrajectoryOptimizer::set_cancel): decant::Cancelled is thrown when it returns true.
+InitializationResult initialize(const PouringProblem& problem, const std::function<bool()>& cancelled = {});
 
 }  // namespace decant::planner

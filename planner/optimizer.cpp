@@ -152,7 +152,12 @@ SolveOutcome TrajectoryOptimizer::solve(const Trajectory& start, const std::stri
         nlp.upper[k] = problem_.upper[j];
       }
     }
-  nlp.objective = [this](const double* x, double* grad) {
+  long evaluations = 0;
+  nlp.objective = [this, &pass, &evaluations](const double* x, double* grad) {
+    if (cancelled_ && cancelled_())
+      throw Cancelled("cancelled during the optimization of " + pass + " after " + std::to_string(evaluations) +
+                      " evaluations");
+    ++evaluations;
     to_trajectory(x, q_);
     const double f = evaluate(q_, grad ? &g_ : nullptr);
     if (grad) gradient_to_variables(g_, grad);

@@ -40,6 +40,7 @@
 
 #include <Eigen/Core>
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -124,6 +125,11 @@ class TrajectoryOptimizer {
   // If q_1 itself violates a limit or clearance nothing is solved: status "start_infeasible".
   SolveOutcome solve(const Trajectory& start, const std::string& pass);
 
+  // Polled before every objective evaluation of solve(); when it returns true, solve throws
+  // decant::Cancelled naming the pass and the evaluations done (SIGINT, the C API's cancel
+  // flag: a planning run stops within one evaluation, ~3-4 ms, not after the whole solve).
+  void set_cancel(std::function<bool()> cancelled) { cancelled_ = std::move(cancelled); }
+
   const PouringProblem& problem() const { return problem_; }
   TrajectoryKinematics& kinematics() { return kin_; }
 
@@ -143,6 +149,7 @@ class TrajectoryOptimizer {
   ObstacleClearance clearance_static_;
   SelfClearance clearance_self_;
   Eigen::MatrixXd q_, g_;  // scratch N x D
+  std::function<bool()> cancelled_;
 };
 
 // A family report's worst as one sentence, e.g. "velocity: joint 'iiwa_joint_2' exceeds

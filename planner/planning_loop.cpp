@@ -20,6 +20,10 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+bool cancel_requested(const LoopOptions& o) {
+  return (o.cancel && o.cancel->load()) || (o.cancel_requested && o.cancel_requested());
+}
+
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
@@ -140,12 +144,13 @@ PassResult simulate_pass(const PouringProblem& problem, const LiquidSetup& liqui
   });
   const int steps = q.steps() - 1;
   for (int i = 0; i < steps; ++i) {
-    if (options.cancel && options.cancel->load()) {
+    if (cancel_requested(options)) {
       sim.flush();
       throw Cancelled("cancelled during " + label + " at step " + std::to_string(i));
     }
     const engine::StepStats& st = sim.step();
     result.max_pressure_iterations = std::max(result.max_pressure_iterations, st.pressure_iterations);
+    result.faults.add(st);
     if (options.progress) options.progress({label, i + 1, steps});
   }
   sim.flush();
@@ -174,6 +179,8 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     if (on_iteration) on_iteration(out.iterations.back());
   };
   auto guide = std::make_unique<GuidanceEnergy>(options.guide_weight);
+  // The optimizer polls the same flag as the simulation steps (between evaluations).
+  const std::function<bool()> cancelled = [&options] { return cancel_requested(options); };
   Trajectory current;
   int first_k = 3;
 
@@ -197,7 +204,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     const auto t1 = Clock::now();
     const double cpu1 = process_cpu_seconds();
     if (options.progress) options.progress({"initialization (passes 1 and 2)", 0, 2});
-    InitializationResult init = initialize(problem);
+    InitializationResult init = initialize(problem, cancelled);
     if (!init.reach_warning.empty()) spdlog::warn("plan: {}", init.reach_warning);
     const double init_seconds = seconds_since(t1);
     const Trajectory q0 = Trajectory::constant(problem.q1, problem.duration, problem.dt, problem.robot.dof_names());
@@ -240,12 +247,13 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
 
   // --- iterations k >= 3: optimize (1) with (3), then simulate --------------------------
   for (int k = first_k; k < 3 + options.max_iterations; ++k) {
-    if (options.cancel && options.cancel->load()) throw Cancelled("cancelled before iteration " + std::to_string(k));
+    if (cancel_requested(options)) throw Cancelled("cancelled before iteration " + std::to_string(k));
     LoopIteration it;
     it.k = k;
     const auto tw = Clock::now();
     const double cpu = process_cpu_seconds();
     TrajectoryOptimizer opt(problem);
+    opt.set_cancel(cancelled);
     add_initialization_energies(opt, problem, /*hint_weight=*/0.0);
     add_phase2_energies(opt, problem);
     opt.add_energy(std::move(guide));

@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/faults.h"
 #include "engine/fluid_model.h"
 #include "engine/simulator.h"
 #include "kernels/level_set.h"
@@ -71,7 +72,9 @@ struct LoopOptions {
   double guide_weight = 1.0;       // weight of c_guide*
   double trust_weight = 0.0;       // weight of c_trust around Q_C(k−1) (energies/trust_region.h); 0: the paper
   StreamlineParams streamline;     // K, ε; dt and gravity are taken from the setup
-  const std::atomic<bool>* cancel = nullptr;              // polled every simulation step
+  const std::atomic<bool>* cancel = nullptr;              // polled every simulation step and
+                                                          // every objective evaluation
+  std::function<bool()> cancel_requested;                 // optional, polled with `cancel`
   std::function<void(const PassProgress&)> progress;      // called from the caller's thread
   // Sees every frame of every pass (iteration k), on the analyser's node, after the
   // analysis of that frame: serial, beside the next simulation steps. Optional.
@@ -88,6 +91,7 @@ struct PassResult {
   std::size_t analyser_bytes = 0;       // memory the analysis held
   int steps = 0;
   int max_pressure_iterations = 0;
+  engine::FaultTotals faults;           // numerical faults of the pass's steps (engine/faults.h)
 };
 
 struct LoopIteration {

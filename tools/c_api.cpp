@@ -13,6 +13,7 @@
 #include <functional>
 #include <memory>
 #include <new>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,7 @@
 #include "engine/fluid_state.h"
 #include "engine/simulator.h"
 #include "engine/version.h"
+#include "io/memory_budget.h"
 #include "io/plan_record_io.h"
 #include "io/scene.h"
 #include "io/scene_to_liquid.h"
@@ -125,6 +127,39 @@ extern "C" decant_status decant_context_set_threads(decant_context* ctx, int thr
   });
 }
 
+extern "C" decant_status decant_context_set_memory_budget(decant_context* ctx, double bytes) {
+  return guarded(ctx, [&] {
+    if (!std::isfinite(bytes) || bytes < 0)
+      return capi::fail(ctx, DECANT_ERROR_INVALID_ARGUMENT,
+                        "decant_context_set_memory_budget: expected a finite number of bytes >= 0 (0: the default), got " +
+                            std::to_string(bytes));
+    ctx->memory_budget = bytes;
+    return DECANT_OK;
+  });
+}
+
+namespace {
+
+// The context's budget and where it comes from (for the message).
+std::pair<double, std::string> memory_budget_of(const decant_context* ctx) {
+  if (ctx->memory_budget > 0)
+    return {ctx->memory_budget, "decant_context_set_memory_budget " + io::format_bytes(ctx->memory_budget)};
+  return {io::default_memory_budget_bytes(),
+          "half of this machine's " + io::format_bytes(io::available_memory_bytes()) + " memory"};
+}
+
+// Throws decant::Error (-> DECANT_ERROR_INPUT) when the scene's run exceeds the budget.
+void check_scene_budget(decant_context* ctx, const io::Scene& scene, bool with_analysis) {
+  const auto [budget, source] = memory_budget_of(ctx);
+  const io::MemoryEstimate e = io::estimate_memory(scene, with_analysis);
+  io::check_memory_budget(scene.file.string(), e, budget, source,
+                          e.driver + ": coarsen /liquid/particle_spacing, lower the fill, or raise the budget");
+  if (capi::wants(ctx, DECANT_LOG_DEBUG))
+    capi::log(ctx, DECANT_LOG_DEBUG, "memory estimate " + e.describe() + " (budget " + io::format_bytes(budget) + ")");
+}
+
+}  // namespace
+
 // ---------------------------------------------------------------------------------------
 // simulator
 
@@ -199,6 +234,19 @@ extern "C" decant_status decant_simulator_create_box(decant_context* ctx, const 
     model->domain = Eigen::AlignedBox3d(dlo, dhi);
     model->validate();
     const Eigen::AlignedBox3d liquid(llo.cwiseMax(dlo), lhi.cwiseMin(dhi));
+    {
+      // Before seeding: a fine voxel in a big block would otherwise allocate until the
+      // kernel's OOM killer ends the host process.
+      const auto [budget, source] = memory_budget_of(ctx);
+      const io::MemoryEstimate e = io::estimate_block_memory(liquid, model->voxel_size, "voxel_size");
+      if (e.total_bytes() > budget)
+        return capi::fail(ctx, DECANT_ERROR_INVALID_ARGUMENT,
+                          "decant_simulator_create_box: voxel_size " + std::to_string(model->voxel_size) +
+                              " m over the liquid block: the run would need " + e.describe() +
+                              " (estimated before seeding); expected at most the memory budget of " +
+                              io::format_bytes(budget) + " (" + source +
+                              "): a coarser voxel_size, a smaller liquid block, or a larger budget");
+    }
     auto pos = kernels::seed_particles(
         [&](const Eigen::Vector3d& x) { return kernels::sdf::box(x, liquid.min(), liquid.max()); }, liquid,
         model->voxel_size);
@@ -389,6 +437,7 @@ extern "C" decant_status decant_simulator_create(decant_context* ctx, const deca
   if (!scene || !out) return capi::fail(ctx, DECANT_ERROR_NULL_ARGUMENT, "decant_simulator_create: scene and out must not be NULL");
   *out = nullptr;
   return guarded(ctx, [&] {
+    check_scene_budget(ctx, *scene->scene, /*with_analysis=*/false);
     // The robot holds the source at its start configuration q_1.
     const planner::PouringProblem problem = io::scene_to_problem(*scene->scene);
     const planner::LiquidSetup liquid = io::scene_to_liquid(*scene->scene);
@@ -429,13 +478,13 @@ extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene
   auto plan = std::make_unique<decant_plan>();
   plan->ctx = ctx;
   const decant_status st = guarded(ctx, [&] {
-    // The initialization passes poll no flag (planner/initialization.h), so a flag set
-    // before the call is honoured here rather than after them.
+    // A flag set before the call: nothing is started.
     if (o.cancel && *o.cancel) {
       plan->cancelled = true;
       return capi::fail(ctx, DECANT_ERROR_CANCELLED, "decant_plan_run: the cancel flag was set before the run began");
     }
     const io::Scene& sc = *scene->scene;
+    if (!o.init_only) check_scene_budget(ctx, sc, /*with_analysis=*/true);
     planner::PouringProblem problem = io::scene_to_problem(sc);
     planner::LoopOptions lo;
     lo.max_iterations = o.init_only ? 0 : (o.max_iterations >= 0 ? o.max_iterations : sc.planner.max_iterations);
@@ -445,6 +494,8 @@ extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene
     lo.streamline.epsilon = sc.planner.fit_epsilon;
     std::atomic<bool> cancel{false};
     lo.cancel = &cancel;
+    const std::function<bool()> host_cancel = [&o] { return o.cancel && *o.cancel != 0; };
+    lo.cancel_requested = host_cancel;  // polled by the optimizer between evaluations too
     std::string phase;
     lo.progress = [&](const planner::PassProgress& p) {
       if (o.cancel && *o.cancel) cancel.store(true);
@@ -474,7 +525,7 @@ extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene
     capi::in_arena(ctx, [&] {
       if (o.init_only) {
         lo.progress({"initialization (passes 1 and 2)", 0, 2});
-        planner::InitializationResult init = planner::initialize(problem);
+        planner::InitializationResult init = planner::initialize(problem, host_cancel);
         lo.progress({"initialization (passes 1 and 2)", 2, 2});
         if (!init.reach_warning.empty()) capi::log(ctx, DECANT_LOG_WARN, "plan: " + init.reach_warning);
         planner::LoopIteration a, b;

@@ -17,6 +17,7 @@ struct decant_context {
   decant_log_level log_min = DECANT_LOG_INFO;
   void* log_user = nullptr;
   int threads = 0;
+  double memory_budget = 0;                // bytes; 0: io::default_memory_budget_bytes()
   std::unique_ptr<tbb::task_arena> arena;  // per context: no process-wide thread control
 };
 

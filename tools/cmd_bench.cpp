@@ -11,8 +11,10 @@
 #include <spdlog/spdlog.h>
 #include <vector>
 
+#include "engine/faults.h"
 #include "engine/scenes.h"
 #include "engine/simulator.h"
+#include "io/plan_record_io.h"
 #include "kernels/viscosity_solve.h"
 #include "tools/cli.h"
 
@@ -49,8 +51,10 @@ int run_dambreak(const DamBreakOptions& o) {
   std::vector<double> ms, us, sub, it, act, res, vit, vres;
   std::array<std::vector<double>, engine::kNodeCount> node_ms;
   std::size_t state_bytes = 0;
+  engine::FaultTotals faults;  // over every step, the first included
   for (int i = 0; i < o.steps; ++i) {
     const engine::StepStats& st = sim.step();
+    faults.add(st);
     state_bytes = std::max(state_bytes, sim.state().memory_bytes());
     spdlog::debug("step {}: {:.1f} ms, {} substeps, {} pressure iterations (residual {:.2e}), {} viscosity "
                   "iterations (residual {:.2e}), {} active voxels",
@@ -87,6 +91,7 @@ int run_dambreak(const DamBreakOptions& o) {
   j["viscosity_residual"] = median(vres);
   j["viscosity_tolerance"] = kernels::ViscosityOptions{}.tolerance;
   j["state_bytes_per_particle"] = static_cast<double>(state_bytes) / static_cast<double>(particles);
+  j["faults"] = io::faults_to_json(faults);
   for (int k = 0; k < engine::kNodeCount; ++k)
     j["node_ms"][engine::node_name(static_cast<engine::Node>(k))] = median(node_ms[static_cast<std::size_t>(k)]);
   if (o.json) {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "io/atomic_file.h"
+#include "io/memory_budget.h"
 #include "io/plan_record_io.h"
 #include "io/scene.h"
 #include "io/scene_to_liquid.h"
@@ -169,6 +170,18 @@ class FrameWriter {
 int run_simulate(const SimulateOptions& o) {
   if (o.every < 1) fail("simulate: --every must be at least 1, got ", o.every);
   const io::Scene scene = io::load_scene(o.scene);
+  {
+    // Refuse up front what would not fit in memory (issue 10), as `decant plan` does: the
+    // pass runs the streamline analysis too (planner::simulate_pass).
+    const double budget = o.memory_budget.empty() ? io::default_memory_budget_bytes()
+                                                  : io::parse_memory_budget(o.memory_budget, "--memory-budget");
+    const io::MemoryEstimate estimate = io::estimate_memory(scene, /*with_analysis=*/true);
+    io::check_memory_budget(scene, estimate, budget,
+                            o.memory_budget.empty()
+                                ? "half of this machine's " + io::format_bytes(io::available_memory_bytes())
+                                : "--memory-budget " + o.memory_budget);
+    spdlog::info("simulate: memory estimate {} (budget {})", estimate.describe(), io::format_bytes(budget));
+  }
   const planner::PouringProblem problem = io::scene_to_problem(scene);
   const planner::Trajectory q = trajectory_for(o, problem);  // bad input fails before the liquid is seeded
   const planner::LiquidSetup liquid = io::scene_to_liquid(scene);
@@ -232,6 +245,7 @@ int run_simulate(const SimulateOptions& o) {
       {"threads", threads},
       {"frames", {{"count", writer.count()}, {"every", o.every}, {"surface", o.surface}, {"dir", fs::absolute(dir).string()}}},
       {"outcome", io::outcome_to_json(pass.outcome)},
+      {"faults", io::faults_to_json(pass.faults)},
       {"seconds", {{"simulate", pass.simulate_seconds}, {"analyse", pass.analyse_seconds}, {"cpu", pass.cpu_seconds}}},
       {"stats",
        {{"max_substeps", stats.max_substeps},
@@ -274,6 +288,8 @@ void add_simulate_command(Cli& cli) {
       ->excludes(steps);
   sub->add_flag("--surface", o->surface,
                 "Also write the liquid surface level set and every solid's level set at its pose");
+  sub->add_option("--memory-budget", o->memory_budget,
+                  "Refuse a scene whose estimated memory exceeds this (8G, 500M, 40%; default: 50% of RAM)");
 }
 
 }  // namespace decant::cli

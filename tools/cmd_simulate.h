@@ -40,6 +40,7 @@ struct SimulateOptions {
   int steps = -1;           // < 0: the whole trajectory (or the scene's T)
   double duration = -1;     // s; < 0: not given (steps = round(duration / dt))
   bool surface = false;     // also the liquid surface and the solids' level sets
+  std::string memory_budget;  // "8G", "40%"...; empty: half of the machine's memory (io/memory_budget.h)
   bool quiet = false;
 };
 

@@ -129,4 +129,60 @@ TEST(Faults, ColumnInABoxStaysInside) {
   }
 }
 
+// FaultTotals (what plan.json, simulate.json and `decant bench --json` report) sums the
+// per-step counts, keeps the largest CFL and the most particles outside at once, and the
+// first step with one outside.
+TEST(Faults, TotalsSumCountsAndKeepMaxima) {
+  FaultTotals f;
+  StepStats a, b, c;
+  a.step = 0;
+  a.pressure_unconverged = 2;
+  a.cfl_overruns = 5;
+  a.max_cfl = 2.5;
+  b.step = 1;
+  b.escaped_particles = 3;
+  b.max_cfl = 1.0;
+  c.step = 2;
+  c.escaped_particles = 2;
+  c.pressure_unconverged = 1;
+  c.cfl_overruns = 1;
+  for (const StepStats* s : {&a, &b, &c}) f.add(*s);
+  EXPECT_EQ(f.steps, 3);
+  EXPECT_EQ(f.pressure_unconverged, 3);
+  EXPECT_EQ(f.pressure_unconverged_steps, 2);
+  EXPECT_EQ(f.cfl_overruns, 6u);
+  EXPECT_EQ(f.max_cfl, 2.5);
+  EXPECT_EQ(f.escaped_particles, 3u);
+  EXPECT_EQ(f.first_escape_step, 1);
+  EXPECT_EQ(f.non_finite, 0u);
+}
+
+// A solid that reaches through the domain wall (here a slab x in [0.1, 0.6] against the wall
+// at x = 0.5): liquid inside it near its outer face is pushed out through that face, the
+// wall pushes it back into the slab, and after the push-out's three passes it ends outside
+// the walls. The step counts it and the totals of the run report it from step 0 on.
+TEST(Faults, LiquidPushedThroughTheWallByASolidIsCountedAsEscaped) {
+  auto model = small_model();
+  const Eigen::Vector3d lo(0.1, -0.6, -0.6), hi(0.6, 0.6, 0.6);
+  SolidModel slab;
+  slab.name = "slab";
+  slab.level_set = kernels::LevelSet::from_function(
+      [&](const Eigen::Vector3d& x) { return kernels::sdf::box(x, lo, hi); },
+      lo - Eigen::Vector3d::Constant(0.2), hi + Eigen::Vector3d::Constant(0.2), model->voxel_size);
+  model->solids.push_back(slab);
+  // Liquid in x in [-0.45, -0.2] (free) and [0.4, 0.5] (inside the slab, 0.1–0.2 m from its
+  // outer face and 0.3 m from its inner one: pushed outward).
+  auto x = seed_box(Eigen::Vector3d(-0.45, -0.2, -0.45), Eigen::Vector3d(-0.2, 0.2, -0.2), 0.05);
+  auto inside = seed_box(Eigen::Vector3d(0.4, -0.2, -0.45), Eigen::Vector3d(0.5, 0.2, -0.2), 0.05);
+  x.insert(x.end(), inside.begin(), inside.end());
+  ASSERT_GT(inside.size(), 0u);
+  Simulator sim(model, make_state(*model, std::move(x)));
+  FaultTotals f;
+  for (int i = 0; i < 3; ++i) f.add(sim.step());
+  EXPECT_GE(f.escaped_particles, 1u);
+  EXPECT_LE(f.escaped_particles, inside.size());  // the free liquid stays inside
+  EXPECT_EQ(f.first_escape_step, 0);
+  EXPECT_EQ(f.non_finite, 0u);
+}
+
 }  // namespace

@@ -14,6 +14,6 @@ target_link_libraries(decant_io_tests PRIVATE urdfdom::urdfdom_model)
 # Trajectory optimization (issue 6): scene tests of the two-pass initialization.
 target_sources(decant_io_tests PRIVATE scene_to_problem_test.cpp)
 # Reliability (issue 10): one case per bad-input defect, the memory budget.
-target_sources(decant_io_tests PRIVATE bad_input_test.cpp)
+target_sources(decant_io_tests PRIVATE bad_input_test.cpp plan_record_io_test.cpp)
 # Planning loop (issue 7): refinement on a real scene.
 target_sources(decant_io_tests PRIVATE refinement_scene_test.cpp)

@@ -58,6 +58,17 @@ static void cancel_on_progress(const char* label, long done, long total, void* u
   }
 }
 
+/* Sets the cancel flag in the first progress call (the initialization's, before the
+ * optimizer runs). */
+static void cancel_at_initialization(const char* label, long done, long total, void* user) {
+  cancel_state* c = (cancel_state*)user;
+  (void)total;
+  if (!c->flag && strstr(label, "initialization") && done == 0) {
+    c->flag = 1;
+    strncpy(c->label, label, sizeof c->label - 1);
+  }
+}
+
 /* ---- misuse of every function, and the box simulator ----------------------------------- */
 
 /* A simulation-only scene (a block of liquid, no robot): valid, but the scene simulator
@@ -78,6 +89,7 @@ static void test_version_and_context(void) {
   CHECK(decant_context_create(NULL) == DECANT_ERROR_NULL_ARGUMENT);
   CHECK(decant_context_set_log(NULL, on_log, DECANT_LOG_INFO, &logs) == DECANT_ERROR_NULL_ARGUMENT);
   CHECK(decant_context_set_threads(NULL, 1) == DECANT_ERROR_NULL_ARGUMENT);
+  CHECK(decant_context_set_memory_budget(NULL, 1e9) == DECANT_ERROR_NULL_ARGUMENT);
   decant_context_destroy(NULL); /* accepted */
 
   CHECK(decant_context_create(&ctx) == DECANT_OK && ctx != NULL);
@@ -93,6 +105,11 @@ static void test_version_and_context(void) {
   CHECK(decant_context_set_threads(ctx, 2) == DECANT_OK);
   CHECK(strcmp(decant_last_error(ctx), "") == 0); /* success clears the message */
   CHECK(decant_context_set_threads(ctx, 0) == DECANT_OK);
+  CHECK(decant_context_set_memory_budget(ctx, -1) == DECANT_ERROR_INVALID_ARGUMENT);
+  CHECK(decant_context_set_memory_budget(ctx, NAN) == DECANT_ERROR_INVALID_ARGUMENT);
+  CHECK(decant_context_set_memory_budget(ctx, INFINITY) == DECANT_ERROR_INVALID_ARGUMENT);
+  CHECK(strstr(decant_last_error(ctx), "bytes") != NULL);
+  CHECK(decant_context_set_memory_budget(ctx, 0) == DECANT_OK); /* the default */
   decant_context_destroy(ctx);
 }
 
@@ -235,6 +252,28 @@ static void test_box(decant_context* ctx) {
   p.voxel_size = -1; /* the model refuses it */
   CHECK(decant_simulator_create_box(ctx, &p, &sim) != DECANT_OK);
   CHECK(strlen(decant_last_error(ctx)) > 0);
+  /* Memory budget (issue 10): a 1 mm voxel over the default 1 m box would seed ~8e9
+   * particles (~2.4 TB): refused before seeding with the default budget (half of this
+   * machine's memory), the estimate in the message; the small dam is refused under a 100 kB
+   * budget (3,456 particles need ~1 MB) and accepted again with the default. */
+  {
+    decant_box_params big;
+    CHECK(decant_box_params_default(&big) == DECANT_OK);
+    big.voxel_size = 0.001;
+    big.liquid_hi[0] = big.liquid_hi[1] = big.liquid_hi[2] = 1.0;
+    CHECK(decant_simulator_create_box(ctx, &big, &sim) == DECANT_ERROR_INVALID_ARGUMENT);
+    CHECK(sim == NULL);
+    CHECK(strstr(decant_last_error(ctx), "memory budget") != NULL);
+    CHECK(strstr(decant_last_error(ctx), "voxel_size") != NULL);
+    CHECK(strstr(decant_last_error(ctx), "particles") != NULL);
+    CHECK(strstr(decant_last_error(ctx), "TB") != NULL);
+    p.voxel_size = 0.025;
+    CHECK(decant_context_set_memory_budget(ctx, 1e5) == DECANT_OK);
+    CHECK(decant_simulator_create_box(ctx, &p, &sim) == DECANT_ERROR_INVALID_ARGUMENT);
+    CHECK(sim == NULL);
+    CHECK(strstr(decant_last_error(ctx), "decant_context_set_memory_budget 100 kB") != NULL);
+    CHECK(decant_context_set_memory_budget(ctx, 0) == DECANT_OK);
+  }
   p.voxel_size = 0.025;
   CHECK(decant_simulator_create_box(ctx, &p, &sim) == DECANT_OK);
   CHECK(sim != NULL);
@@ -546,6 +585,33 @@ static void test_against_cli(const char* scene_path, const char* ref) {
     }
     CHECK(decant_plan_record_json(plan, NULL) == DECANT_ERROR_NULL_ARGUMENT);
     CHECK(decant_plan_record_json(plan, &json) == DECANT_OK && strstr(json, "\"iterations\"") != NULL);
+    /* Fault counts (issue 10) of the one simulated pass, three ways: the API's record, the
+     * CLI's plan.json (iteration 1 has "faults": null, so the first "faults" object is
+     * iteration 2's) and `decant simulate` of the planned trajectory: exactly equal. */
+    {
+      static const char* const keys[] = {"steps", "non_finite", "pressure_unconverged", "cfl_overruns",
+                                         "max_cfl", "escaped_particles", "first_escape_step"};
+      char* cli_plan;
+      char* cli_pour;
+      size_t k;
+      snprintf(path, sizeof path, "%s/plan/plan.json", ref);
+      cli_plan = read_text(path);
+      snprintf(path, sizeof path, "%s/pour/simulate.json", ref);
+      cli_pour = read_text(path);
+      CHECK(cli_plan != NULL && cli_pour != NULL);
+      if (cli_plan && cli_pour) {
+        CHECK(json_number(json, "\"faults\": {", "steps") == (double)(rows - 1));
+        for (k = 0; k < sizeof keys / sizeof keys[0]; ++k) {
+          const double a = json_number(json, "\"faults\": {", keys[k]);
+          const double b = json_number(cli_plan, "\"faults\": {", keys[k]);
+          const double c = json_number(cli_pour, "\"faults\": {", keys[k]);
+          if (!(a == b && b == c)) fprintf(stderr, "faults.%s: API %g, plan.json %g, simulate.json %g\n", keys[k], a, b, c);
+          CHECK(a == b && b == c);
+        }
+      }
+      free(cli_plan);
+      free(cli_pour);
+    }
     decant_plan_destroy(plan);
   }
   /* --- cancellation from the progress callback: the pass stops within one step --- */
@@ -572,6 +638,36 @@ static void test_against_cli(const char* scene_path, const char* ref) {
       CHECK(decant_plan_iteration_count(plan, &count) == DECANT_OK && count == 1);
       CHECK(decant_plan_trajectory_size(plan, &rows, &dofs, &dt) == DECANT_OK && rows == 121 && dofs == 7);
       decant_plan_destroy(plan);
+    }
+  }
+  /* --- cancellation during the initialization passes (issue 10): the optimizer polls the
+   * flag before every objective evaluation, so a flag set as the passes begin stops pass 1
+   * before its first evaluation (before the fix the two passes ran to their end and the
+   * flag was seen at the simulation's first step) --- */
+  {
+    int init_only;
+    for (init_only = 0; init_only <= 1; ++init_only) {
+      decant_plan_options o;
+      decant_plan* plan = NULL;
+      cancel_state c;
+      size_t count = 99;
+      memset(&c, 0, sizeof c);
+      decant_plan_options_default(&o);
+      o.max_iterations = 0;
+      o.init_only = init_only;
+      o.cancel = &c.flag;
+      o.progress = cancel_at_initialization;
+      o.user = &c;
+      CHECK(decant_plan_run(ctx, scene, &o, &plan) == DECANT_ERROR_CANCELLED);
+      CHECK(c.flag == 1);
+      if (!strstr(decant_last_error(ctx), "optimization of pass1 after 0 evaluations"))
+        fprintf(stderr, "init cancel (init_only %d): %s\n", init_only, decant_last_error(ctx));
+      CHECK(strstr(decant_last_error(ctx), "optimization of pass1 after 0 evaluations") != NULL);
+      CHECK(plan != NULL);
+      if (plan) {
+        CHECK(decant_plan_iteration_count(plan, &count) == DECANT_OK && count == 0);
+        decant_plan_destroy(plan);
+      }
     }
   }
 done:

@@ -57,6 +57,7 @@ SIGNATURES = {
     "decant_context_create": [C.POINTER(P)],
     "decant_context_set_log": [P, LOG_FN, C.c_int, P],
     "decant_context_set_threads": [P, C.c_int],
+    "decant_context_set_memory_budget": [P, C.c_double],
     "decant_scene_load_file": [P, C.c_char_p, C.POINTER(P)],
     "decant_scene_load_json": [P, C.c_char_p, C.c_char_p, C.POINTER(P)],
     "decant_box_params_default": [C.POINTER(BoxParams)],

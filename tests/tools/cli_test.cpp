@@ -64,4 +64,13 @@ TEST(Cli, BenchDambreakReportsViscosity) {
   auto inviscid = run_decant("--threads 2 --quiet bench dambreak --voxel 0.08 --steps 3 --viscosity 0 --json");
   ASSERT_EQ(inviscid.code, 0) << inviscid.out;
   EXPECT_EQ(field(inviscid.out, "viscosity_iterations"), 0);
+  // Fault counts (issue 10) over all 3 steps: the dam break in its walled box loses nothing.
+  const std::size_t faults = inviscid.out.find("\"faults\":");
+  ASSERT_NE(faults, std::string::npos) << inviscid.out;
+  const std::string f = inviscid.out.substr(faults);
+  EXPECT_EQ(field(f, "steps"), 3);
+  EXPECT_EQ(field(f, "non_finite"), 0);
+  EXPECT_EQ(field(f, "escaped_particles"), 0);
+  EXPECT_EQ(field(f, "first_escape_step"), -1);
+  EXPECT_GE(field(f, "max_cfl"), 0);
 }

@@ -108,6 +108,15 @@ TEST(SimulateCliScene, WritesFramesAndSummary) {
               1e-12);
   // Held still in the glass for 0.05 s, all the liquid is still in the source.
   EXPECT_EQ(o.at("in_source").get<double>(), 1.0);
+  // Fault counts (issue 10) over the 5 steps: the object is there with every field, and
+  // liquid held still in a glass has no NaN and nothing outside the domain walls.
+  const auto& faults = summary.at("faults");
+  EXPECT_EQ(faults.at("steps"), 5);
+  EXPECT_EQ(faults.at("non_finite"), 0);
+  EXPECT_EQ(faults.at("escaped_particles"), 0);
+  EXPECT_EQ(faults.at("first_escape_step"), -1);
+  for (const char* key : {"pressure_unconverged", "pressure_unconverged_steps", "cfl_overruns", "max_cfl"})
+    EXPECT_TRUE(faults.at(key).is_number()) << key;
   std::ifstream sj(dir / "o" / "simulate.json");
   EXPECT_EQ(nlohmann::json::parse(sj), summary);  // the file is the summary
   const std::size_t n = summary.at("particles").get<std::size_t>();

@@ -92,6 +92,13 @@ DECANT_API decant_status decant_context_set_log(decant_context* ctx, decant_log_
                                                 decant_log_level min_level, void* user);
 /* Worker threads for this context's calls (0: all cores). */
 DECANT_API decant_status decant_context_set_threads(decant_context* ctx, int threads);
+/* Memory budget of this context's simulators and plans, bytes (0: the default, half of the
+ * physical memory or of the cgroup's memory.max). decant_simulator_create, _create_box and
+ * decant_plan_run estimate the run's memory before seeding any particle (README,
+ * "Reliability") and refuse one above the budget with the estimate in the message:
+ * DECANT_ERROR_INVALID_ARGUMENT for box parameters, DECANT_ERROR_INPUT for a scene.
+ * bytes: finite and >= 0. */
+DECANT_API decant_status decant_context_set_memory_budget(decant_context* ctx, double bytes);
 
 /* ---- scenes (the JSON format of the README) ---------------------------------------------- */
 /* path, out: non-null. */
@@ -155,10 +162,10 @@ typedef struct decant_plan_options {
   int init_only;                  /* 1: only the two initialization passes */
   int max_iterations;             /* refinement iterations (<= 0: the scene's) */
   const volatile int* cancel;     /* nullable: set *cancel != 0 (from any thread) to stop:
-                                     a simulation pass stops within one step; the two
-                                     initialization passes (the optimizer) are not
-                                     interrupted, the flag is seen when they end; a flag set
-                                     before decant_plan_run returns at once */
+                                     a simulation pass stops within one step, the optimizer
+                                     (the initialization passes, each refinement) within one
+                                     objective evaluation; a flag set before
+                                     decant_plan_run returns at once */
   decant_progress_fn progress;    /* nullable */
   void* user;                     /* passed to progress */
 } decant_plan_options;
