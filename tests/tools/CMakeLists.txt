@@ -54,3 +54,14 @@ target_sources(decant_tools_tests PRIVATE simulate_cli_test.cpp)
 # decant bench paper and decant converge (issue 8); the surface distance of converge.
 target_sources(decant_tools_tests PRIVATE bench_paper_cli_test.cpp converge_cli_test.cpp surface_distance_test.cpp
                                           ${PROJECT_SOURCE_DIR}/tools/surface_distance.cpp)
+
+# Python loads the sanitized libdecant_c.so into an uninstrumented interpreter: the ASan
+# runtime must come first (LD_PRELOAD), and LeakSanitizer is off for these two tests (the
+# interpreter's own allocations at exit are reported as leaks; the C client, which runs the
+# same calls, keeps it on).
+if(DECANT_SANITIZE AND DECANT_PYTHON3)
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
+                  OUTPUT_VARIABLE DECANT_LIBASAN OUTPUT_STRIP_TRAILING_WHITESPACE)
+  set_tests_properties(CApi.PythonCtypesClient CApi.PythonCtypesClientScene PROPERTIES
+                       ENVIRONMENT "LD_PRELOAD=${DECANT_LIBASAN};ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
+endif()
