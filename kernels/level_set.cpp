@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "kernels/error.h"
 #include "kernels/level_set_vdb.h"
@@ -70,6 +71,13 @@ struct LevelSet::Sampler::Impl {
   const openvdb::FloatGrid& grid;
   openvdb::FloatGrid::ConstAccessor acc;
   double voxel;
+  // The leaf of the last lookup (its origin and values), or null: BoxSampler reads its 8
+  // corners through the accessor one by one (8 cached-but-hashed tree walks); with the
+  // corners in one leaf (7 times in 8 per axis) they are read from its buffer instead.
+  // Measured (bench/pour_bench, bottle at 27k particles): the level-set samples of the
+  // solid fractions and push-out were ~24% of the step's CPU time.
+  const float* leaf_data = nullptr;
+  openvdb::Coord leaf_origin{std::numeric_limits<openvdb::Int32>::max()};
 };
 
 LevelSet::Sampler::Sampler(const LevelSet& ls)
@@ -78,7 +86,37 @@ LevelSet::Sampler::~Sampler() = default;
 LevelSet::Sampler::Sampler(Sampler&&) noexcept = default;
 
 double LevelSet::Sampler::value(const Eigen::Vector3d& local) {
-  return openvdb::tools::BoxSampler::sample(impl_->acc, to_index(impl_->grid, local));
+  // openvdb::tools::BoxSampler::sample, operation for operation (the result is bitwise the
+  // same; tests/kernels/level_set_test.cpp checks it), with the 8 corner reads served from
+  // the cached leaf when they all lie in it.
+  Impl& m = *impl_;
+  const openvdb::Vec3d in = to_index(m.grid, local);
+  const openvdb::Coord ijk(static_cast<int>(std::floor(in[0])), static_cast<int>(std::floor(in[1])),
+                           static_cast<int>(std::floor(in[2])));
+  const openvdb::Vec3d uvw = in - openvdb::Vec3d(ijk[0], ijk[1], ijk[2]);
+  float d[2][2][2];
+  if ((ijk[0] & 7) != 7 && (ijk[1] & 7) != 7 && (ijk[2] & 7) != 7) {
+    const openvdb::Coord origin(ijk[0] & ~7, ijk[1] & ~7, ijk[2] & ~7);
+    if (origin != m.leaf_origin) {
+      const auto* leaf = m.acc.probeConstLeaf(ijk);
+      m.leaf_data = leaf ? leaf->buffer().data() : nullptr;
+      m.leaf_origin = origin;
+    }
+    if (m.leaf_data) {
+      const int o = ((ijk[0] & 7) << 6) | ((ijk[1] & 7) << 3) | (ijk[2] & 7);
+      for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b)
+          for (int c = 0; c < 2; ++c) d[a][b][c] = m.leaf_data[o + (a << 6) + (b << 3) + c];
+    } else {  // a tile: one value
+      const float v = m.acc.getValue(ijk);
+      for (auto& p : d)
+        for (auto& q : p)
+          for (float& r : q) r = v;
+    }
+  } else {
+    openvdb::tools::BoxSampler::getValues(d, m.acc, ijk);
+  }
+  return openvdb::tools::BoxSampler::trilinearInterpolation(d, uvw);
 }
 Eigen::Vector3d LevelSet::Sampler::gradient(const Eigen::Vector3d& local) {
   const double e = impl_->voxel;

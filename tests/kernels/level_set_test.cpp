@@ -1,0 +1,45 @@
+// LevelSet::Sampler against OpenVDB's BoxSampler, which it replaces with a leaf-cached read
+// of the same eight corners: the values must be bitwise equal everywhere (inside the
+// narrow band, across leaf boundaries, in the inside and outside tiles, far away).
+#include "kernels/level_set.h"
+
+#include <gtest/gtest.h>
+#include <openvdb/tools/Interpolation.h>
+
+#include <cmath>
+#include <random>
+
+#include "kernels/level_set_vdb.h"
+
+using namespace decant;
+
+TEST(LevelSetSampler, BitwiseEqualToBoxSampler) {
+  // A hollow box (walls 6 mm) at voxel 5 mm: leaves, inside tiles and outside background.
+  const Eigen::Vector3d lo(-0.1, -0.07, 0.0), hi(0.12, 0.08, 0.2);
+  auto ls = kernels::LevelSet::from_function(
+      [&](const Eigen::Vector3d& x) { return kernels::sdf::hollow_box(x, lo, hi, 0.006); }, lo - Eigen::Vector3d::Constant(0.02),
+      hi + Eigen::Vector3d::Constant(0.02), 0.005);
+  const openvdb::FloatGrid& grid = *ls->impl().grid;
+  auto acc = grid.getConstAccessor();
+  kernels::LevelSet::Sampler s(*ls);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-0.2, 0.3);
+  int in_band = 0, on_leaf_edge = 0;
+  for (int i = 0; i < 200000; ++i) {
+    Eigen::Vector3d x(u(rng), u(rng), u(rng));
+    if (i % 4 == 0) x = x.array().round() * 0.04;  // exactly on voxel and leaf boundaries
+    if (i % 4 == 1) x *= 0.5;                       // denser near the walls
+    const openvdb::Vec3d idx = grid.worldToIndex(openvdb::Vec3d(x.x(), x.y(), x.z()));
+    const double expected = openvdb::tools::BoxSampler::sample(acc, idx);
+    const double got = s.value(x);
+    ASSERT_EQ(got, expected) << "at (" << x.transpose() << ")";  // bitwise: the same operations
+    in_band += std::abs(expected) < 0.999 * ls->background() ? 1 : 0;
+    on_leaf_edge += (static_cast<int>(std::floor(idx[0])) & 7) == 7 ? 1 : 0;
+  }
+  // The points did cover the band and the leaf-edge fallback.
+  EXPECT_GT(in_band, 10000);
+  EXPECT_GT(on_leaf_edge, 10000);
+  // The gradient is built on value(): below the floor (outer face z = -6 mm) it is -z exactly.
+  const Eigen::Vector3d g = s.gradient(Eigen::Vector3d(0.0, 0.0, -0.012));
+  EXPECT_NEAR(g.z(), -1.0, 1e-6);
+}
