@@ -87,6 +87,7 @@ long ViscositySystem::loc(long global) const { return compact(slot_, global); }
 
 std::size_t ViscositySystem::memory_bytes() const {
   std::size_t s = (wc_.capacity() + phi_eff_.capacity()) * 4 + solid_cell_.capacity() + work_slots_.capacity() * 4 +
+                  work_cells_.capacity() * 2 + work_count_.capacity() * 4 +
                   (slot_.capacity() + rel_blocks_.capacity() + slot_nbr_.capacity()) * 4;
   for (std::size_t k = 0; k < 3; ++k)
     s += kind_[k].capacity() + (X_[k].capacity() + Tc_[k].capacity() + Te_[k].capacity()) * 8 +
@@ -165,9 +166,11 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
     cb_[a].resize(ncr);
     X_[a].assign(ncr, 0.0);
     row_of_[a].assign(ncr, -1);
-    Tc_[a].resize(ncr);
-    Te_[a].resize(ncr);
+    Tc_[a].assign(ncr, 0.0);  // zero once: strains() writes only the working cells
+    Te_[a].assign(ncr, 0.0);
   }
+  work_cells_.resize(ncr);
+  work_count_.assign(nr, 0);
   // 1. Solid cells (mean open fraction of the six faces < 1/2) and Dirichlet faces.
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
@@ -260,19 +263,21 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
         }
       }
       work[k] = any ? 1 : 0;
+      // The cells with a nonzero weight, the only ones whose strains are not 0: a block near
+      // the liquid is mostly air, and strains() runs every PCG iteration (bottle pour at
+      // 27k particles: ~4k liquid cells among ~50k cells of the relevant blocks).
+      uint32_t nw = 0;
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t i = k * kNc + static_cast<std::size_t>(l);
+        if (wc_[i] > 0 || we_[0][i] > 0 || we_[1][i] > 0 || we_[2][i] > 0)
+          work_cells_[k * kNc + nw++] = static_cast<uint16_t>(l);
+      }
+      work_count_[k] = nw;
     }
   });
   work_slots_.clear();
-  for (std::size_t k = 0; k < nr; ++k) {
-    if (work[k]) {
-      work_slots_.push_back(static_cast<uint32_t>(k));
-      continue;
-    }
-    for (std::size_t a = 0; a < 3; ++a) {  // no stress there: zero once, never written
-      std::fill_n(Tc_[a].begin() + static_cast<long>(k * kNc), kNc, 0.0);
-      std::fill_n(Te_[a].begin() + static_cast<long>(k * kNc), kNc, 0.0);
-    }
-  }
+  for (std::size_t k = 0; k < nr; ++k)
+    if (work[k]) work_slots_.push_back(static_cast<uint32_t>(k));
   // The weight of a full face (particles' mass per face volume), for masses from weights.
   double full_weight = prm.full_weight;
   if (prm.weight && full_weight <= 0) {
@@ -432,7 +437,8 @@ void ViscositySystem::strains(bool threaded) {
   for_range(work_slots_.size(), 2, threaded, [&](std::size_t w0, std::size_t w1) {
     for (std::size_t w = w0; w < w1; ++w) {
       const std::size_t k = work_slots_[w];
-      for (int l = 0; l < kBlockVoxels; ++l) {
+      for (uint32_t t = 0; t < work_count_[k]; ++t) {
+        const int l = work_cells_[k * kNc + t];
         const std::size_t i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
         long up[3], lo[3];

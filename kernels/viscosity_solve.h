@@ -152,6 +152,8 @@ class ViscositySystem {
   std::array<std::vector<float>, 3> ca_, cb_;  // 1/theta of the pair's first / second difference
   std::array<std::vector<double>, 3> X_, Tc_, Te_;
   std::vector<uint32_t> work_slots_;        // slots holding a nonzero stress weight
+  std::vector<uint16_t> work_cells_;        // per slot (at k * 512): local cells with a weight
+  std::vector<uint32_t> work_count_;        // per slot: how many
   std::vector<uint8_t> row_axis_;
   std::vector<uint32_t> row_cell_, row_loc_;  // global and compact cell of each unknown
   std::vector<int32_t> row_nbr_;            // 3 per row (compact): cell - e_a, cell + e_b1, cell + e_b2
