@@ -30,6 +30,7 @@ struct StepStats {
   int substeps = 0;
   double min_substep_dt = 0;        // seconds
   std::size_t active_voxels = 0;    // max over substeps
+  std::size_t blocks = 0;           // allocated 8^3 blocks (num_cells / 512), max over substeps
   std::size_t liquid_cells = 0;     // pressure unknowns, max over substeps
   int pressure_iterations = 0;      // max over substeps
   double pressure_residual = 0;     // max final relative residual over substeps

@@ -290,7 +290,7 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
   auto* push = make(Node::kPushOut, [this, &S, &m, h, thr] {
     graph_->stats->stuck_particles +=
         kernels::push_out_of_solids(graph_->solids, m.push_out_margin * h, S.position, S.velocity, thr,
-                                    S.previous_position, 0.25 * h);
+                                    S.previous_position, 0.25 * h, &graph_->solids_begin);
     check_finite(floats(S.position), "particle positions", Node::kPushOut, *graph_->stats, graph_->substep, thr);
     count_escaped(S.position, m.domain, h, *graph_->stats, thr);
   });
@@ -394,6 +394,7 @@ void Simulator::run_substep(double dt, double s_begin, double s_end, const std::
     throw;
   }
   G.stats->active_voxels = std::max(G.stats->active_voxels, state_.topology.active_voxels());
+  G.stats->blocks = std::max(G.stats->blocks, state_.topology.num_blocks());
 }
 
 const StepStats& Simulator::step() {

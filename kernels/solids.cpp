@@ -5,8 +5,13 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <memory>
+#include <optional>
+#include <limits>
+
+#include "kernels/error.h"
 
 namespace decant::kernels {
 
@@ -129,7 +134,7 @@ float fraction_inside(float bl, float br, float tl, float tr) {
 }
 
 void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& set,
-                          FaceArrays& fraction, FaceArrays& u_solid, bool threaded) {
+                          FaceArrays& fraction, FaceArrays& u_solid, bool threaded, bool active_only) {
   const std::size_t nc = topo.num_cells();
   for (int a = 0; a < 3; ++a) {
     fraction[a].resize(nc);
@@ -139,6 +144,7 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
     Samplers smp(set);
     std::vector<float> node(9 * 9 * 9);
     std::vector<int> nearest(9 * 9 * 9);
+    std::vector<uint8_t> need(9 * 9 * 9);
     auto ni = [](int x, int y, int z) { return (x * 9 + y) * 9 + z; };
     for (std::size_t b = r.begin(); b < r.end(); ++b) {
       const Int3 o = topo.origin(b);
@@ -153,18 +159,36 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
         bb.max().array() += h;
         if (bb.intersects(Eigen::AlignedBox3d(lo, hi))) touched = true;
       }
-      if (touched)
+      if (touched) {
+        // The nodes of active cells only (a cell's faces have their corners among the
+        // cell's 8): the sampled level sets were most of this kernel's time, and half or
+        // more of a block's cells lie outside the dilation on the pour's thin streams.
+        if (active_only) {
+          std::fill(need.begin(), need.end(), uint8_t{0});
+          for (int w = 0; w < 8; ++w) {
+            uint64_t word = topo.active_word(b, w);
+            while (word) {
+              const Int3 c = local_coord(w * 64 + std::countr_zero(word));
+              word &= word - 1;
+              for (int k = 0; k < 8; ++k) need[static_cast<std::size_t>(ni(c.x + (k >> 2), c.y + ((k >> 1) & 1), c.z + (k & 1)))] = 1;
+            }
+          }
+        }
         for (int x = 0; x <= 8; ++x)
           for (int y = 0; y <= 8; ++y)
             for (int z = 0; z <= 8; ++z) {
+              const std::size_t n = static_cast<std::size_t>(ni(x, y, z));
+              if (active_only && !need[n]) continue;
               const SolidSample sm = sample_with(set, smp, Eigen::Vector3d(o.x + x, o.y + y, o.z + z) * h, false, h, false);
-              node[ni(x, y, z)] = static_cast<float>(sm.phi / h);
-              nearest[ni(x, y, z)] = sm.solid;
+              node[n] = static_cast<float>(sm.phi / h);
+              nearest[n] = sm.solid;
             }
+      }
       for (int l = 0; l < kBlockVoxels; ++l) {
         const Int3 c = local_coord(l);
         const int cc[3] = {o.x + c.x, o.y + c.y, o.z + c.z};
         const std::size_t id = b * kBlockVoxels + static_cast<std::size_t>(l);
+        const bool solids_here = touched && (!active_only || topo.active(id));
         for (int a = 0; a < 3; ++a) {
           const int ua = (a + 1) % 3, va = (a + 2) % 3;
           float f = 1.0f;
@@ -186,7 +210,7 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
             }
           }
           float us = 0;
-          if (touched) {
+          if (solids_here) {
             auto at = [&](int du, int dv) {
               int p[3] = {c.x, c.y, c.z};
               p[ua] += du;
@@ -227,52 +251,119 @@ double max_surface_speed(const LevelSet& ls, const RigidMotion& motion) {
 
 std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec3f> pos,
                                std::span<Vec3f> vel, bool threaded, std::span<const Vec3f> previous,
-                               double step) {
+                               double step, const SolidSet* begin) {
+  DECANT_CHECK(begin == nullptr || begin->solids.size() == set.solids.size(), "push_out_of_solids: ",
+               set.solids.size(), " solids at the end of the substep but ", begin ? begin->solids.size() : 0,
+               " at its start");
+  const SolidSet& start = begin ? *begin : set;
   std::atomic<std::size_t> stuck{0};  // an integer count: exact whatever the order
+  const double inf = std::numeric_limits<double>::infinity();
   auto body = [&](const tbb::blocked_range<std::size_t>& r) {
     Samplers smp(set);
     std::size_t local_stuck = 0;
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       Eigen::Vector3d x(pos[i].x, pos[i].y, pos[i].z);
       bool moved = false;
+      // The solid distance at x (sample_with's value), assembled from the path's last
+      // samples so that the push below does not sample x again.
+      std::optional<double> phi_x;
       if (!previous.empty() && step > 0) {
-        bool near = false;
-        for (const SolidInstance& si : set.solids) near = near || si.world_bounds.contains(x);
-        if (near) {
-          const Eigen::Vector3d x0(previous[i].x, previous[i].y, previous[i].z);
-          const double len = (x - x0).norm();
-          const int n = std::max(1, static_cast<int>(std::ceil(len / step)));
-          if (sample_with(set, smp, x0, false, 0.0).phi >= 0) {
-            for (int k = 1; k <= n; ++k) {
-              const Eigen::Vector3d xk = x0 + (x - x0) * (static_cast<double>(k) / n);
-              if (sample_with(set, smp, xk, false, 0.0).phi < 0) {
-                x = x0 + (x - x0) * (static_cast<double>(k - 1) / n);  // last point outside
-                moved = true;
-                // The particle was heading into the solid it hit: remove that part of its
-                // velocity (relative to the solid) too. Otherwise a particle stopped here
-                // every substep keeps its velocity into the wall, which the grid feeds
-                // back (P2G, then G2P) and gravity grows without bound (seen: a particle
-                // resting on a glass's rim reached 82 m/s in 20 steps, then 3e4 m/s).
-                const SolidSample sn = sample_with(set, smp, xk, true, 0.0);
-                if (sn.normal.squaredNorm() > 0) {
-                  Eigen::Vector3d v(vel[i].x, vel[i].y, vel[i].z);
-                  const Eigen::Vector3d vs = sn.solid >= 0 ? set.solids[static_cast<std::size_t>(sn.solid)].velocity_at(x)
-                                                           : Eigen::Vector3d::Zero();
-                  const double vn = (v - vs).dot(sn.normal);
-                  if (vn < 0) {
-                    v -= vn * sn.normal;
-                    vel[i] = {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
-                  }
-                }
-                break;
-              }
+        const Eigen::Vector3d x0(previous[i].x, previous[i].y, previous[i].z);
+        // The path is walked in each solid's own frame, from where the particle was
+        // relative to the solid at the substep's start to where it is at its end: a solid
+        // that moved toward the particle (a bottle's base rising under the liquid) is
+        // crossed just as a particle that moved into it. Walked in the world with the end
+        // pose only, the start point already lay inside such a solid, the walk was skipped,
+        // and the push sent particles more than half a wall deep out the far side (the
+        // bottle at voxel 5 mm lost 1.2% of its liquid through its base in 2 s).
+        double best_t = inf, phi_end = set.walls.phi(x);
+        int best = -2;  // -2: no hit, -1: walls, k: solid k
+        Eigen::Vector3d hit_local = Eigen::Vector3d::Zero(), stop_local = Eigen::Vector3d::Zero();
+        for (std::size_t k = 0; k < set.solids.size(); ++k) {
+          const SolidInstance& se = set.solids[k];
+          const SolidInstance& sb = start.solids[k];
+          const Eigen::Vector3d p1 = se.pose.to_local(x);
+          const bool in_box = se.world_bounds.contains(x);  // sample_with's test (pad 0)
+          double v1 = inf;
+          if (in_box) {
+            v1 = smp.s[k]->value(p1);
+            phi_end = std::min(phi_end, v1);
+          }
+          const Eigen::Vector3d p0 = sb.pose.to_local(x0);
+          const Eigen::AlignedBox3d& lb = se.level_set->bounds();
+          if (!lb.intersects(Eigen::AlignedBox3d(p0.cwiseMin(p1), p0.cwiseMax(p1)))) continue;
+          if (smp.s[k]->value(p0) < 0) continue;  // started inside: the push below decides
+          const int n = std::max(1, static_cast<int>(std::ceil((p1 - p0).norm() / step)));
+          for (int j = 1; j <= n; ++j) {
+            const double t = static_cast<double>(j - 1) / n;  // the last point outside
+            if (t >= best_t) break;
+            const Eigen::Vector3d pj = j == n ? p1 : Eigen::Vector3d(p0 + (p1 - p0) * (static_cast<double>(j) / n));
+            const double vj = j == n && in_box ? v1 : smp.s[k]->value(pj);
+            if (vj < 0) {
+              best_t = t;
+              best = static_cast<int>(k);
+              hit_local = pj;
+              stop_local = p0 + (p1 - p0) * t;
+              break;
+            }
+          }
+        }
+        if (set.walls.enabled && set.walls.phi(x0) >= 0 && set.walls.phi(x) < 0) {  // static walls: the world path
+          const int n = std::max(1, static_cast<int>(std::ceil((x - x0).norm() / step)));
+          for (int j = 1; j <= n; ++j) {
+            const double t = static_cast<double>(j - 1) / n;
+            if (t >= best_t) break;
+            const Eigen::Vector3d xj = j == n ? x : Eigen::Vector3d(x0 + (x - x0) * (static_cast<double>(j) / n));
+            if (set.walls.phi(xj) < 0) {
+              best_t = t;
+              best = -1;
+              hit_local = xj;
+              stop_local = x0 + (x - x0) * t;
+              break;
+            }
+          }
+        }
+        if (best == -2) {
+          phi_x = phi_end;
+        } else {
+          const Eigen::Vector3d end = x;
+          // Stopped at the last point outside; the velocity into the solid it hit (relative
+          // to the solid) goes too. Otherwise a particle stopped here every substep keeps
+          // its velocity into the wall, which the grid feeds back (P2G, then G2P) and
+          // gravity grows without bound (seen: a particle resting on a glass's rim reached
+          // 82 m/s in 20 steps, then 3e4 m/s).
+          Eigen::Vector3d normal = Eigen::Vector3d::Zero(), vs = Eigen::Vector3d::Zero();
+          if (best >= 0) {
+            const SolidInstance& se = set.solids[static_cast<std::size_t>(best)];
+            x = se.pose.to_world(stop_local);
+            const Eigen::Vector3d g = se.pose.rotation * smp.s[static_cast<std::size_t>(best)]->gradient(hit_local);
+            if (g.norm() > 1e-9) normal = g.normalized();
+            vs = se.velocity_at(x);
+          } else {
+            x = stop_local;
+            const Eigen::Vector3d dlo = hit_local - set.walls.lo, dhi = set.walls.hi - hit_local;
+            Eigen::Index ilo, ihi;
+            if (dlo.minCoeff(&ilo) <= dhi.minCoeff(&ihi)) normal[ilo] = 1.0; else normal[ihi] = -1.0;
+          }
+          moved = true;
+          // The rest of the path slides along the surface (its part along the normal is
+          // dropped): a particle resting on a wall that turns under it (the tilting cup)
+          // is otherwise pinned at its start point every substep while gravity and the FLIP
+          // delta grow its velocity along the wall without bound (2e3 m/s in 190 steps).
+          if (normal.squaredNorm() > 0) x += (end - x) - (end - x).dot(normal) * normal;
+          if (normal.squaredNorm() > 0) {
+            Eigen::Vector3d v(vel[i].x, vel[i].y, vel[i].z);
+            const double vn = (v - vs).dot(normal);
+            if (vn < 0) {
+              v -= vn * normal;
+              vel[i] = {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
             }
           }
         }
       }
       for (int it = 0; it < 3; ++it) {  // corners need one push per wall
-        const SolidSample s = sample_with(set, smp, x, false, 0.0);
-        if (s.phi >= margin) break;
+        const double phi = it == 0 && phi_x ? *phi_x : sample_with(set, smp, x, false, 0.0).phi;
+        if (phi >= margin) break;
         const SolidSample sn = sample_with(set, smp, x, true, 0.0);
         if (sn.normal.squaredNorm() == 0) {
           ++local_stuck;

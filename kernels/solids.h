@@ -64,8 +64,14 @@ float fraction_inside(float bl, float br, float tl, float tr);
 // Open (liquid-accessible) fraction of every face, 1 - fraction_inside(solid corners),
 // from the solid distance sampled at the nodes; and the solid's velocity component at the
 // face centre where the fraction is < 1 (0 elsewhere). Resizes to topo.num_cells().
+// With `active_only` (the engine's setting) the level-set solids are sampled for the faces
+// of active cells only; faces of inactive cells get the walls' fraction alone and
+// u_solid 0. No kernel reads those: every face a step reads lies within two voxels of a
+// particle's cell, inside the dilation (kernels/sparse_grid.h). false: every cell (the
+// reference the tests compare against; on active cells the two are bitwise equal).
 void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& set,
-                          FaceArrays& fraction, FaceArrays& u_solid, bool threaded = true);
+                          FaceArrays& fraction, FaceArrays& u_solid, bool threaded = true,
+                          bool active_only = true);
 
 // An upper bound of the speed of the solid's material anywhere in its level set's band
 // during `motion` (constant v and w over the interval): |v| + |w| max |x_local| over the
@@ -77,11 +83,17 @@ double max_surface_speed(const LevelSet& ls, const RigidMotion& motion);
 // Moves every particle with solid distance < margin along the solid normal to distance
 // margin, and removes the part of its velocity (relative to the solid) that points into
 // the solid. Returns the number of particles that could not be pushed (no normal).
-// With `previous` (the positions before advection), a particle near a level-set solid is
-// first moved back along its path to the last point outside every solid (samples every
-// `step` metres), so that it cannot tunnel through a thin wall within one substep.
+// With `previous` (the positions before advection), a particle is first moved back along
+// its path to the last point outside every solid (samples every `step` metres), so that it
+// cannot tunnel through a thin wall within one substep; a particle stopped so loses its
+// velocity into the solid it hit. The path is walked in each solid's own frame, from
+// `previous` relative to the solid at `begin` (the solids at the substep's start; null: the
+// same as `set`) to the end position relative to `set`: a wall that moves toward a particle
+// is caught like a particle that moves into the wall. Walls are static: their path is the
+// world path.
 std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec3f> pos,
                                std::span<Vec3f> vel, bool threaded = true,
-                               std::span<const Vec3f> previous = {}, double step = 0);
+                               std::span<const Vec3f> previous = {}, double step = 0,
+                               const SolidSet* begin = nullptr);
 
 }  // namespace decant::kernels

@@ -87,6 +87,54 @@ TEST(SolidFaceFractions, MovingSolidVelocityOnClosedFaces) {
   EXPECT_NEAR(us[1][static_cast<std::size_t>(idy)], v.y() + 0.0 * 0, 0.05 * 1.0 + 1e-5);  // y-face at (0.625,0.5,0.525)
 }
 
+// The engine samples the level-set solids for active cells only (active_only = true): on
+// every active cell the fractions and solid velocities must be bitwise those of the
+// reference that samples every cell of every block, for a moving, rotating cup that cuts
+// the scattered cells of a spray, inside walls.
+TEST(SolidFaceFractions, ActiveCellsOnlyEqualsEveryCell) {
+  const double h = 0.01;
+  auto ls = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.05, 0.08, 0.006); },
+                                    Eigen::Vector3d(-0.06, -0.06, -0.01), Eigen::Vector3d(0.06, 0.06, 0.09), 0.005);
+  RigidMotion m;
+  m.begin.translation = Eigen::Vector3d(0.2, 0.2, 0.1);
+  m.end.translation = Eigen::Vector3d(0.21, 0.2, 0.1);
+  m.end.rotation = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 0.5, 0).normalized());
+  m.dt = 0.01;
+  SolidSet set;
+  set.walls = {true, Eigen::Vector3d(0, 0, 0.02), Eigen::Vector3d(0.4, 0.4, 0.4)};
+  set.solids.push_back(SolidInstance::make(*ls, m, 0.5));
+  std::vector<Int3> cells;
+  uint32_t r = 12345;
+  for (int i = 0; i < 400; ++i) {  // a scattered spray around and inside the cup
+    r = r * 1664525u + 1013904223u;
+    const int x = 10 + static_cast<int>(r % 21u);
+    r = r * 1664525u + 1013904223u;
+    const int y = 10 + static_cast<int>(r % 21u);
+    r = r * 1664525u + 1013904223u;
+    cells.push_back({x, y, 2 + static_cast<int>(r % 20u)});
+  }
+  SparseTopology topo;
+  topo.rebuild(cells, 2);
+  FaceArrays fa, ua, fr, ur;
+  solid_face_fractions(topo, h, set, fa, ua, true, true);
+  solid_face_fractions(topo, h, set, fr, ur, false, false);
+  std::size_t active = 0, cut = 0, inactive = 0;
+  for (std::size_t c = 0; c < topo.num_cells(); ++c) {
+    if (!topo.active(c)) {
+      ++inactive;
+      continue;
+    }
+    ++active;
+    for (std::size_t a = 0; a < 3; ++a) {
+      ASSERT_EQ(fa[a][c], fr[a][c]) << "cell " << c << " axis " << a;
+      ASSERT_EQ(ua[a][c], ur[a][c]) << "cell " << c << " axis " << a;
+      cut += fr[a][c] > 0 && fr[a][c] < 1 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(cut, 100u);      // the cup's walls cross the cells compared
+  EXPECT_GT(inactive, 1000u);  // and the blocks hold inactive cells the fast path skips
+}
+
 // Push-out: a particle below the floor ends margin above it with no downward velocity.
 TEST(PushOut, OutOfWallsAndLevelSets) {
   SolidSet set;
@@ -130,3 +178,36 @@ TEST(PushOut, PathIntoAThinWallStopsAndLosesTheNormalVelocity) {
     EXPECT_NEAR(vel[0].x, 0.2f, 1e-5) << "tangential velocity kept";
   }
 }
+
+// A wall that moves toward a resting particle within the substep: at the end pose the
+// particle's start point is already inside the plate, and the particle itself sank past the
+// plate's mid-plane. Walked in the world with the end pose only, the path check was
+// skipped and the push sent the particle out the bottom (how the bottle at voxel 5 mm lost
+// liquid through its base as it tilted); walked in the plate's frame from the start pose,
+// the particle stops on the top side and takes the plate's velocity.
+TEST(PushOut, WallMovingIntoAParticleKeepsItOnItsSide) {
+  auto plate = LevelSet::from_function([](const Eigen::Vector3d& x) { return std::abs(x.z() - 0.5) - 0.002; },
+                                       Eigen::Vector3d(-0.1, -0.1, 0.45), Eigen::Vector3d(0.1, 0.1, 0.55), 0.0005);
+  RigidMotion motion;
+  motion.end.translation = Eigen::Vector3d(0, 0, 0.0006);  // up 0.6 mm in 10 ms: 0.06 m/s
+  motion.dt = 0.01;
+  SolidSet start, end;
+  start.solids.push_back(SolidInstance::make(*plate, motion, 0.0));
+  end.solids.push_back(SolidInstance::make(*plate, motion, 1.0));
+  // 0.3 mm above the top face at the start (outside), 0.3 mm below the plate's centre at
+  // the end (inside, nearer its bottom face).
+  const std::vector<Vec3f> previous{{0.0f, 0.0f, 0.5023f}};
+  const std::vector<Vec3f> sunk{{0.001f, 0.0f, 0.5003f}};
+  std::vector<Vec3f> pos = sunk, vel{{0.1f, 0.0f, -0.2f}};
+  EXPECT_EQ(push_out_of_solids(end, 1e-4, pos, vel, false, previous, 0.0005, &start), 0u);
+  EXPECT_GE(pos[0].z, 0.5026f + 0.5e-4f) << "on the plate's top side at its end pose";
+  EXPECT_LT(pos[0].z, 0.504f);
+  EXPECT_NEAR(vel[0].z, 0.06f, 1e-4) << "the plate's velocity, not into it";
+  EXPECT_NEAR(vel[0].x, 0.1f, 1e-6) << "tangential velocity kept";
+  // Without the start pose (the old behaviour) the same particle leaves through the bottom.
+  pos = sunk;
+  vel = {{0.1f, 0.0f, -0.2f}};
+  push_out_of_solids(end, 1e-4, pos, vel, false, previous, 0.0005);
+  EXPECT_LT(pos[0].z, 0.4986f) << "the reference case: pushed to the nearer, far side";
+}
+
