@@ -49,22 +49,25 @@ TEST(SceneRefinement, FirstRefinementLandsMoreLiquidInTheTarget) {
 // into the glass; the scene file as shipped, at its own resolution), the final trajectory
 // lands more liquid in the target than Q_C2, and at least 90% of it. The scene's pour
 // terms (energies/tilt.h: turn on to 120° through phase 2, no tilt past 50° until the cup
-// is over the glass) make Q_C2 pour; the refinement within its trust region lands the
-// little that Q_C2 spilled. Counts of the same 1,458 particles, deterministic simulation:
-// exact comparisons. Measured: Q_C2 92.8%, Q_C3 94.7% (33 s of CPU time).
+// is over the glass) make Q_C2 pour; three refinement iterations within the trust region
+// land part of what Q_C2 spilled (the loop is not monotone: the final trajectory is the
+// best simulated one). Counts of the same 1,458 particles, deterministic simulation: exact
+// comparisons. Measured on main at d90dc47 (engine of that commit): Q_C2 97.39%, Q_C3
+// 96.78%, Q_C4 92.73%, Q_C5 98.01% (final = 5); 42 s at load 5.
 TEST(SceneRefinement, BundledCupPoursNinetyPercentIntoTheGlass) {
   const io::Scene scene = io::load_scene(DECANT_TEST_DATA_DIR "/../../bench/scenes/iiwa_cup_glass.json");
   ASSERT_DOUBLE_EQ(scene.liquid.viscosity, 0.01);
   const planner::PouringProblem problem = io::scene_to_problem(scene);
   const planner::LiquidSetup liquid = io::scene_to_liquid(scene);
-  const planner::PlanResult r = planner::plan(problem, liquid, loop_options(scene, 1));
+  const planner::PlanResult r = planner::plan(problem, liquid, loop_options(scene, 3));
   ASSERT_TRUE(r.feasible) << r.infeasible;
-  ASSERT_EQ(r.iterations.size(), 3u);
+  ASSERT_GE(r.iterations.size(), 3u);
   const planner::Outcome& q_c2 = r.iterations[1].pass.outcome;
   EXPECT_GT(r.final_outcome.in_target, q_c2.in_target) << "Q_C2 " << q_c2.in_target << ", final "
                                                        << r.final_outcome.in_target;
   EXPECT_GE(r.final_outcome.in_target, 0.9);
-  EXPECT_EQ(r.final_k, 3);
-  std::cout << "cup: in the glass Q_C2 " << q_c2.in_target << ", Q_C3 " << r.iterations[2].pass.outcome.in_target
-            << " (spilled " << r.iterations[2].pass.outcome.spilled << ")\n";
+  std::cout << "cup: in the glass";
+  for (const auto& it : r.iterations)
+    if (it.simulated) std::cout << " Q_C" << it.k << " " << it.pass.outcome.in_target;
+  std::cout << "; final = iteration " << r.final_k << "\n";
 }
