@@ -17,22 +17,13 @@
 #include "io/plan_record_io.h"
 #include "kernels/viscosity_solve.h"
 #include "tools/cli.h"
+#include "tools/measure.h"
 
 namespace decant::cli {
 namespace {
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-long peak_rss_bytes() {
-  rusage ru{};
-  getrusage(RUSAGE_SELF, &ru);
-  return ru.ru_maxrss * 1024L;  // Linux reports KiB
-}
+// The dam break's JSON reports 0 rather than null for a figure with no steps behind it.
+double median_or_zero(std::vector<double> v) { return v.empty() ? 0.0 : median(std::move(v)); }
 
 struct DamBreakOptions {
   double voxel = 0.04;
@@ -75,43 +66,43 @@ int run_dambreak(const DamBreakOptions& o) {
   sim.flush();
   nlohmann::json j;
   j["particles"] = particles;
-  j["ms_per_step"] = median(ms);
-  j["us_per_particle_step"] = median(us);
-  j["substeps"] = median(sub);
-  j["pressure_iterations"] = median(it);
+  j["ms_per_step"] = median_or_zero(ms);
+  j["us_per_particle_step"] = median_or_zero(us);
+  j["substeps"] = median_or_zero(sub);
+  j["pressure_iterations"] = median_or_zero(it);
   j["tolerance"] = scene.model->pressure_tolerance;
-  j["active_voxels"] = median(act);
+  j["active_voxels"] = median_or_zero(act);
   j["peak_rss_bytes"] = peak_rss_bytes();
   j["threads"] = static_cast<int>(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
   j["voxel"] = o.voxel;
   j["steps"] = o.steps;
-  j["pressure_residual"] = median(res);
+  j["pressure_residual"] = median_or_zero(res);
   j["viscosity"] = scene.model->viscosity;
-  j["viscosity_iterations"] = median(vit);  // 0: mu = 0, the solve is skipped
-  j["viscosity_residual"] = median(vres);
+  j["viscosity_iterations"] = median_or_zero(vit);  // 0: mu = 0, the solve is skipped
+  j["viscosity_residual"] = median_or_zero(vres);
   j["viscosity_tolerance"] = kernels::ViscosityOptions{}.tolerance;
   j["state_bytes_per_particle"] = static_cast<double>(state_bytes) / static_cast<double>(particles);
   j["faults"] = io::faults_to_json(faults);
   for (int k = 0; k < engine::kNodeCount; ++k)
-    j["node_ms"][engine::node_name(static_cast<engine::Node>(k))] = median(node_ms[static_cast<std::size_t>(k)]);
+    j["node_ms"][engine::node_name(static_cast<engine::Node>(k))] = median_or_zero(node_ms[static_cast<std::size_t>(k)]);
   if (o.json) {
     std::cout << j.dump() << std::endl;
   } else {
     std::printf("dam break, voxel %.3g m, %zu particles, %d threads, pressure tolerance %.0e\n", o.voxel, particles,
                 j["threads"].get<int>(), scene.model->pressure_tolerance);
-    std::printf("  ms per step            %.2f\n", median(ms));
-    std::printf("  us per particle-step   %.3f\n", median(us));
-    std::printf("  substeps               %.1f\n", median(sub));
-    std::printf("  pressure iterations    %.1f (median residual %.2e)\n", median(it), median(res));
+    std::printf("  ms per step            %.2f\n", median_or_zero(ms));
+    std::printf("  us per particle-step   %.3f\n", median_or_zero(us));
+    std::printf("  substeps               %.1f\n", median_or_zero(sub));
+    std::printf("  pressure iterations    %.1f (median residual %.2e)\n", median_or_zero(it), median_or_zero(res));
     if (scene.model->viscosity > 0)
-      std::printf("  viscosity iterations   %.1f (median residual %.2e, tolerance %.0e)\n", median(vit),
-                  median(vres), kernels::ViscosityOptions{}.tolerance);
-    std::printf("  active voxels          %.0f\n", median(act));
+      std::printf("  viscosity iterations   %.1f (median residual %.2e, tolerance %.0e)\n", median_or_zero(vit),
+                  median_or_zero(vres), kernels::ViscosityOptions{}.tolerance);
+    std::printf("  active voxels          %.0f\n", median_or_zero(act));
     std::printf("  peak RSS               %.1f MiB\n", static_cast<double>(peak_rss_bytes()) / (1 << 20));
     std::printf("  state bytes/particle   %.0f\n", j["state_bytes_per_particle"].get<double>());
     for (int k = 0; k < engine::kNodeCount; ++k)
       std::printf("    %-20s %.2f ms\n", engine::node_name(static_cast<engine::Node>(k)),
-                  median(node_ms[static_cast<std::size_t>(k)]));
+                  median_or_zero(node_ms[static_cast<std::size_t>(k)]));
   }
   return kExitOk;
 }

@@ -40,6 +40,7 @@
 #include "planner/planning_loop.h"
 #include "tools/cli.h"
 #include "tools/interrupt.h"
+#include "tools/measure.h"
 #include "tools/plan_run.h"
 #include "tools/progress.h"
 
@@ -65,33 +66,6 @@ struct PaperOptions {
   bool json = false;
   bool one = false;                 // internal: run one scene here, print its JSON row
 };
-
-double median(std::vector<double> v) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-double load_average() {
-  std::ifstream f("/proc/loadavg");
-  double l = std::nan("");
-  f >> l;
-  return l;
-}
-
-double process_cpu_seconds() {
-  rusage ru{};
-  getrusage(RUSAGE_SELF, &ru);
-  return static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
-         1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
-}
-
-long peak_rss_bytes() {
-  rusage ru{};
-  getrusage(RUSAGE_SELF, &ru);
-  return ru.ru_maxrss * 1024L;  // Linux reports KiB
-}
 
 int active_threads() {
   return static_cast<int>(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));

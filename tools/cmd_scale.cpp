@@ -50,6 +50,7 @@
 #include "planner/initialization.h"
 #include "planner/planning_loop.h"
 #include "tools/cli.h"
+#include "tools/measure.h"
 #include "tools/plan_run.h"
 
 namespace decant::cli {
@@ -72,28 +73,6 @@ struct ScaleOptions {
 // The dam break seeds 8 particles per voxel in two blocks of 0.421875 m^3 in total each:
 // N ~ 8 * 0.84375 / h^3 = 6.75 / h^3 (104 966 at h = 0.04 m after discretization).
 double voxel_for(double particles) { return std::cbrt(6.75 / particles); }
-
-double median(std::vector<double> v) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-double load_average() {
-  std::ifstream f("/proc/loadavg");
-  double l = std::nan("");
-  f >> l;
-  return l;
-}
-
-// CPU seconds (user + system) used so far by waited-for children.
-double children_cpu_seconds() {
-  rusage ru{};
-  getrusage(RUSAGE_CHILDREN, &ru);
-  return static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
-         1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
-}
 
 // Runs one point in a child process and returns its `bench dambreak --json` object, plus
 // "cpu_seconds": the child's CPU time (whole run, set-up included), a figure that a loaded
