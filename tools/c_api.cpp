@@ -19,6 +19,7 @@
 
 #include "decant.h"
 #include "engine/fluid_model.h"
+#include "engine/faults.h"
 #include "engine/fluid_state.h"
 #include "engine/simulator.h"
 #include "engine/version.h"
@@ -167,6 +168,8 @@ struct decant_simulator {
   decant_context* ctx = nullptr;
   std::unique_ptr<engine::Simulator> sim;
   bool stepped = false;
+  engine::FaultTotals last_faults;   // the last step run (a failed one included)
+  engine::FaultTotals total_faults;  // every step since creation (decant_simulator_faults)
 };
 
 extern "C" decant_status decant_box_params_default(decant_box_params* p) {
@@ -302,7 +305,23 @@ extern "C" decant_status decant_simulator_step(decant_simulator* s, int steps) {
     const double tolerance = s->sim->model().pressure_tolerance;
     capi::in_arena(s->ctx, [&] {
       for (int i = 0; i < steps; ++i) {
-        const engine::StepStats& st = s->sim->step();
+        const auto count = [&](const engine::StepStats& st) {
+          s->last_faults = {};
+          s->last_faults.add(st);
+          s->total_faults.add(st);
+        };
+        const int attempted = s->sim->state().step;
+        try {
+          s->sim->step();
+        } catch (...) {
+          // A step that failed inside a kernel leaves its counts in the state (the NaN
+          // that stopped it among them); one refused before it ran (a solid too fast)
+          // leaves the previous step's there, which must not count twice.
+          if (s->sim->state().stats.step == attempted) count(s->sim->state().stats);
+          throw;
+        }
+        const engine::StepStats& st = s->sim->state().stats;
+        count(st);
         if (capi::wants(s->ctx, DECANT_LOG_DEBUG)) {
           char line[320];
           std::snprintf(line, sizeof line,
@@ -367,6 +386,52 @@ extern "C" decant_status decant_simulator_stats(decant_simulator* s, decant_step
   out->pressure_residual = st.stats.pressure_residual;
   out->max_speed = st.stats.max_speed;
   out->seconds = st.stats.seconds;
+  return DECANT_OK;
+}
+
+namespace {
+
+// decant_faults is size-versioned (decant.h): the smallest size accepted is API version 2's
+// struct; fields beyond out->size would be left alone (none yet: version 2 is the first).
+decant_status check_faults_size(decant_context* ctx, const decant_faults* out, const char* fn) {
+  if (out->size < sizeof(decant_faults))
+    return capi::fail(ctx, DECANT_ERROR_INVALID_ARGUMENT,
+                      std::string(fn) + ": decant_faults.size is " + std::to_string(out->size) +
+                          ", expected sizeof(decant_faults) = " + std::to_string(sizeof(decant_faults)) +
+                          " (set it before the call)");
+  return DECANT_OK;
+}
+
+void write_faults(const engine::FaultTotals& f, decant_faults* out) {
+  decant_faults v{};
+  v.size = sizeof v;
+  v.steps = f.steps;
+  v.non_finite = f.non_finite;
+  v.pressure_unconverged = f.pressure_unconverged;
+  v.pressure_unconverged_steps = f.pressure_unconverged_steps;
+  v.cfl_overruns = f.cfl_overruns;
+  v.max_cfl = f.max_cfl;
+  v.escaped_particles = f.escaped_particles;
+  v.first_escape_step = f.first_escape_step;
+  std::memcpy(out, &v, sizeof v);
+}
+
+}  // namespace
+
+extern "C" decant_status decant_simulator_faults(decant_simulator* s, decant_faults* last_step, decant_faults* total) {
+  if (auto st = check_sim(s); st != DECANT_OK) return st;
+  const char* fn = "decant_simulator_faults";
+  if (!last_step && !total)
+    return capi::fail(s->ctx, DECANT_ERROR_NULL_ARGUMENT, std::string(fn) + ": last_step and total are both NULL");
+  if (last_step)
+    if (auto st = check_faults_size(s->ctx, last_step, fn); st != DECANT_OK) return st;
+  if (total)
+    if (auto st = check_faults_size(s->ctx, total, fn); st != DECANT_OK) return st;
+  if (s->total_faults.steps == 0)
+    return capi::fail(s->ctx, DECANT_ERROR_INVALID_STATE, std::string(fn) + ": no step has run yet");
+  if (last_step) write_faults(s->last_faults, last_step);
+  if (total) write_faults(s->total_faults, total);
+  s->ctx->last_error.clear();
   return DECANT_OK;
 }
 
@@ -645,6 +710,22 @@ extern "C" decant_status decant_plan_iteration(decant_plan* p, size_t index, dec
   out->busy_cores = it.busy_cores;
   for (const auto& t : it.energies) out->energy_total += t.value;
   out->feasible = it.solve.feasible ? 1 : 0;
+  return DECANT_OK;
+}
+
+extern "C" decant_status decant_plan_iteration_faults(decant_plan* p, size_t index, decant_faults* out) {
+  if (auto s = check_plan(p, out, "decant_plan_iteration_faults"); s != DECANT_OK) return s;
+  if (auto s = check_faults_size(p->ctx, out, "decant_plan_iteration_faults"); s != DECANT_OK) return s;
+  if (index >= p->result.iterations.size())
+    return capi::fail(p->ctx, DECANT_ERROR_INVALID_ARGUMENT, "decant_plan_iteration_faults: index " +
+                                                                 std::to_string(index) + " of " +
+                                                                 std::to_string(p->result.iterations.size()));
+  const planner::LoopIteration& it = p->result.iterations[index];
+  if (!it.simulated)
+    return capi::fail(p->ctx, DECANT_ERROR_INVALID_STATE, "decant_plan_iteration_faults: iteration " +
+                                                              std::to_string(it.k) + " was not simulated");
+  write_faults(it.pass.faults, out);
+  p->ctx->last_error.clear();
   return DECANT_OK;
 }
 

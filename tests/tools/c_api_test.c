@@ -216,6 +216,12 @@ static void test_simulator_null_handles(void) {
   CHECK(decant_simulator_velocities(NULL, f, 3) == DECANT_ERROR_NULL_ARGUMENT);
   CHECK(decant_simulator_ids(NULL, id, 1) == DECANT_ERROR_NULL_ARGUMENT);
   CHECK(decant_simulator_stats(NULL, &st) == DECANT_ERROR_NULL_ARGUMENT);
+  {
+    decant_faults f;
+    f.size = sizeof f;
+    CHECK(decant_simulator_faults(NULL, &f, &f) == DECANT_ERROR_NULL_ARGUMENT);
+    CHECK(decant_plan_iteration_faults(NULL, 0, &f) == DECANT_ERROR_NULL_ARGUMENT);
+  }
   decant_simulator_destroy(NULL); /* accepted */
 }
 
@@ -293,6 +299,11 @@ static void test_box(decant_context* ctx) {
   CHECK(decant_simulator_step(sim, -1) == DECANT_ERROR_INVALID_ARGUMENT);
   CHECK(decant_simulator_step(sim, 0) == DECANT_OK);
   CHECK(decant_simulator_stats(sim, &st) == DECANT_ERROR_INVALID_STATE); /* zero steps are no step */
+  {
+    decant_faults f;
+    f.size = sizeof f;
+    CHECK(decant_simulator_faults(sim, &f, NULL) == DECANT_ERROR_INVALID_STATE);
+  }
 
   logs.level[DECANT_LOG_DEBUG] = 0;
   CHECK(decant_simulator_step(sim, 20) == DECANT_OK);
@@ -301,6 +312,36 @@ static void test_box(decant_context* ctx) {
   CHECK(st.step == 20);
   CHECK(fabs(st.time - 0.2) < 1e-9);
   CHECK(st.pressure_iterations > 0 && st.active_voxels > 0 && st.substeps >= 1);
+  /* Fault counts (decant.h, size-versioned decant_faults): the dam stays finite, converged
+   * and inside its walls; the CFL split (model cfl 2 voxels per substep) keeps every
+   * particle within it, 2.5 allowing the RK2 overshoot engine/faults.h describes. The
+   * struct's size is checked before anything is written. */
+  {
+    decant_faults last, total, small;
+    memset(&last, 0x5a, sizeof last);
+    memset(&total, 0x5a, sizeof total);
+    last.size = total.size = sizeof(decant_faults);
+    small.size = sizeof(decant_faults) - 1;
+    small.steps = 12345;
+    CHECK(decant_simulator_faults(sim, NULL, NULL) == DECANT_ERROR_NULL_ARGUMENT);
+    CHECK(decant_simulator_faults(sim, &small, NULL) == DECANT_ERROR_INVALID_ARGUMENT);
+    CHECK(strstr(decant_last_error(ctx), "decant_faults.size") != NULL);
+    CHECK(small.steps == 12345); /* untouched */
+    CHECK(decant_simulator_faults(sim, &last, &small) == DECANT_ERROR_INVALID_ARGUMENT);
+    CHECK(last.steps == 0x5a5a5a5a); /* nothing written when either is refused */
+    CHECK(decant_simulator_faults(sim, &last, &total) == DECANT_OK);
+    CHECK(last.size == sizeof(decant_faults) && total.size == sizeof(decant_faults));
+    CHECK(last.steps == 1 && total.steps == 20);
+    CHECK(total.non_finite == 0 && total.pressure_unconverged == 0 && total.pressure_unconverged_steps == 0);
+    CHECK(total.escaped_particles == 0 && total.first_escape_step == -1);
+    CHECK(total.max_cfl > 0 && total.max_cfl < 2.5 && last.max_cfl <= total.max_cfl);
+    CHECK(last.cfl_overruns <= total.cfl_overruns);
+    memset(&total, 0, sizeof total);
+    total.size = sizeof total;
+    CHECK(decant_simulator_faults(sim, NULL, &total) == DECANT_OK && total.steps == 20);
+    CHECK(decant_simulator_step(sim, 1) == DECANT_OK);
+    CHECK(decant_simulator_faults(sim, &last, &total) == DECANT_OK && last.steps == 1 && total.steps == 21);
+  }
 
   xyz = (float*)malloc(3 * n * sizeof(float));
   vel = (float*)malloc(3 * n * sizeof(float));
@@ -419,6 +460,26 @@ static double json_number(const char* json, const char* from, const char* key) {
   return p ? strtod(p + strlen(pat), NULL) : NAN;
 }
 
+/* Every field of `f` against the "faults" object of `json` (from `from` on): exactly equal
+ * (integers; max_cfl is printed shortest-round-trip). Returns the number of differences. */
+static int faults_differ(const decant_faults* f, const char* json, const char* from, const char* label) {
+  const double got[8] = {(double)f->steps,        (double)f->non_finite,
+                         (double)f->pressure_unconverged, (double)f->pressure_unconverged_steps,
+                         (double)f->cfl_overruns, f->max_cfl,
+                         (double)f->escaped_particles, (double)f->first_escape_step};
+  static const char* const keys[8] = {"steps", "non_finite", "pressure_unconverged", "pressure_unconverged_steps",
+                                      "cfl_overruns", "max_cfl", "escaped_particles", "first_escape_step"};
+  int k, bad = 0;
+  for (k = 0; k < 8; ++k) {
+    const double want = json_number(json, from, keys[k]);
+    if (got[k] != want) {
+      fprintf(stderr, "%s: faults.%s is %.17g in the API, %.17g in the file\n", label, keys[k], got[k], want);
+      ++bad;
+    }
+  }
+  return bad;
+}
+
 static void test_against_cli(const char* scene_path, const char* ref) {
   decant_context* ctx = NULL;
   decant_scene* scene = NULL;
@@ -473,6 +534,19 @@ static void test_against_cli(const char* scene_path, const char* ref) {
     CHECK(max_diff(&d0, xyz, ids, n, 0) == 0.0);
     CHECK(decant_simulator_step(sim, 20) == DECANT_OK);
     CHECK(decant_simulator_stats(sim, &st) == DECANT_OK && st.step == 20 && fabs(st.time - d20.time) < 1e-12);
+    /* The faults of the 20 steps: those of `decant simulate --steps 20` (the same run). */
+    {
+      decant_faults total;
+      char* still;
+      total.size = sizeof total;
+      snprintf(path, sizeof path, "%s/still/simulate.json", ref);
+      still = read_text(path);
+      CHECK(still != NULL);
+      CHECK(decant_simulator_faults(sim, NULL, &total) == DECANT_OK && total.steps == 20);
+      if (still) CHECK(faults_differ(&total, still, "\"faults\": {", "simulator, still/simulate.json") == 0);
+      CHECK(total.max_cfl > 0); /* a real figure was compared, not two zeros */
+      free(still);
+    }
     CHECK(decant_simulator_positions(sim, xyz, 3 * n) == DECANT_OK);
     CHECK(decant_simulator_velocities(sim, vel, 3 * n) == DECANT_OK);
     CHECK(decant_simulator_ids(sim, ids, n) == DECANT_OK);
@@ -600,6 +674,18 @@ static void test_against_cli(const char* scene_path, const char* ref) {
       cli_pour = read_text(path);
       CHECK(cli_plan != NULL && cli_pour != NULL);
       if (cli_plan && cli_pour) {
+        decant_faults f;
+        f.size = sizeof f;
+        CHECK(decant_plan_iteration_faults(plan, 0, &f) == DECANT_ERROR_INVALID_STATE); /* k = 1: not simulated */
+        CHECK(decant_plan_iteration_faults(plan, 2, &f) == DECANT_ERROR_INVALID_ARGUMENT);
+        CHECK(decant_plan_iteration_faults(plan, 1, NULL) == DECANT_ERROR_NULL_ARGUMENT);
+        f.size = 0;
+        CHECK(decant_plan_iteration_faults(plan, 1, &f) == DECANT_ERROR_INVALID_ARGUMENT);
+        f.size = sizeof f;
+        CHECK(decant_plan_iteration_faults(plan, 1, &f) == DECANT_OK && f.steps == (int)(rows - 1));
+        CHECK(faults_differ(&f, cli_plan, "\"faults\": {", "plan iteration 2, plan.json") == 0);
+        CHECK(faults_differ(&f, cli_pour, "\"faults\": {", "plan iteration 2, pour/simulate.json") == 0);
+        CHECK(faults_differ(&f, json, "\"faults\": {", "plan iteration 2, decant_plan_record_json") == 0);
         CHECK(json_number(json, "\"faults\": {", "steps") == (double)(rows - 1));
         for (k = 0; k < sizeof keys / sizeof keys[0]; ++k) {
           const double a = json_number(json, "\"faults\": {", keys[k]);

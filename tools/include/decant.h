@@ -37,7 +37,9 @@
 extern "C" {
 #endif
 
-#define DECANT_API_VERSION 1
+/* 1: the first release. 2: decant_faults, decant_simulator_faults, decant_plan_iteration_faults
+ * (additions only: a client built against 1 works unchanged with a library of 2). */
+#define DECANT_API_VERSION 2
 
 typedef enum decant_status {
   DECANT_OK = 0,
@@ -154,6 +156,31 @@ typedef struct decant_step_stats {
   double seconds;             /* wall time of the last step */
 } decant_step_stats;
 DECANT_API decant_status decant_simulator_stats(decant_simulator* sim, decant_step_stats* out);
+/* Numerical faults (README "Reliability"; engine/faults.h says which ones stop a step with
+ * DECANT_ERROR_NUMERICAL): the same counts as the "faults" object of plan.json and
+ * simulate.json. decant_step_stats keeps its layout (clients built against API version 1
+ * keep working); the fault counts come in this struct instead, which is size-versioned:
+ * set `size` to sizeof(decant_faults) before the call. The library writes only the fields
+ * that lie within `size` bytes and sets `size` to the bytes it wrote, so a client built
+ * against a later, longer struct learns which fields this library filled. A `size`
+ * smaller than API version 2's struct is DECANT_ERROR_INVALID_ARGUMENT. */
+typedef struct decant_faults {
+  size_t size;                     /* in: sizeof(decant_faults); out: bytes written */
+  int steps;                       /* steps counted */
+  size_t non_finite;               /* NaN/Inf values a kernel wrote (non-zero only in a failed step) */
+  long pressure_unconverged;       /* substeps whose pressure solve ended above tolerance */
+  int pressure_unconverged_steps;  /* steps with at least one such substep */
+  size_t cfl_overruns;             /* particle-substeps that moved beyond the CFL number of voxels */
+  double max_cfl;                  /* the largest displacement of any substep, voxels */
+  size_t escaped_particles;        /* particles outside the domain box, the most after any step */
+  int first_escape_step;           /* the first step with a particle outside (-1: none) */
+} decant_faults;
+/* last_step: the faults of the last step run (steps = 1), a failed one included (its
+ * counts stay readable after DECANT_ERROR_NUMERICAL); total: of every step since the
+ * simulator was made, summed as plan.json sums a pass. Both nullable, not both NULL.
+ * DECANT_ERROR_INVALID_STATE before any step. */
+DECANT_API decant_status decant_simulator_faults(decant_simulator* sim, decant_faults* last_step,
+                                                 decant_faults* total);
 
 /* ---- the planner ---------------------------------------------------------------------------- */
 /* progress: nullable; called from the calling thread with a label and done/total steps. */
@@ -199,6 +226,10 @@ typedef struct decant_iteration {
 DECANT_API decant_status decant_plan_iteration_count(decant_plan* plan, size_t* count);
 DECANT_API decant_status decant_plan_iteration(decant_plan* plan, size_t index,
                                                decant_iteration* out);
+/* The faults of iteration `index`'s simulation pass (plan.json's "faults" of that iteration);
+ * out->size as for decant_simulator_faults. DECANT_ERROR_INVALID_STATE for an iteration that
+ * was not simulated (iteration 1; plan.json has "faults": null there). */
+DECANT_API decant_status decant_plan_iteration_faults(decant_plan* plan, size_t index, decant_faults* out);
 DECANT_API decant_status decant_plan_outcome(decant_plan* plan, decant_outcome* out);
 /* The whole record as JSON (the schema of plan.json in the README); valid until the plan
  * is destroyed. json: non-null. */
