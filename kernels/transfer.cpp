@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
+#include <utility>
 
 #include "kernels/error.h"
 
@@ -308,38 +310,135 @@ Vec3f sample_faces(const SparseTopology& topo, double h, const FaceArrays& u, Ve
   return out;
 }
 
-// G2P and advection walk the particles in bin order (sorted by cell), so that the grid
-// reads of neighbouring iterations hit the same cache lines; each particle is written
-// once, at its own index, so the result is the same in any order and for any thread count.
+namespace {
+
+// The face values of one block and a margin of M cells around it, copied into a dense
+// (8 + 2M)^3 window, so that a particle's 8 corners are 8 fixed offsets from one index:
+// no per-corner block lookup and no branch on a missing block (those faces read 0, which
+// adds +0 to a sum that starts at +0: the same float as skipping them). Measured on the
+// dam break at 105k particles (perf, 2 threads): G2P and advection were 17% and 15% of
+// the step's CPU through the per-corner lookups of stencil_of.
+template <int M>
+struct Window {
+  static constexpr int D = kBlockDim + 2 * M;
+  static constexpr int N = D * D * D;
+  static constexpr int index(int x, int y, int z) { return ((x + M) * D + (y + M)) * D + (z + M); }
+  // Offsets of corner k = (dx, dy, dz) = (k >> 2, (k >> 1) & 1, k & 1) from corner 0.
+  static constexpr int corner(int k) { return (k >> 2) * D * D + ((k >> 1) & 1) * D + (k & 1); }
+};
+
+template <int M, class T>
+void load_window(const SparseTopology& topo, std::size_t b, const T* src, T* dst) {
+  using W = Window<M>;
+  for (int x = -M; x < kBlockDim + M; ++x)
+    for (int y = -M; y < kBlockDim + M; ++y) {
+      T* row = dst + W::index(x, y, -M);
+      for (int seg = -1; seg <= 1; ++seg) {
+        const int z0 = seg < 0 ? -M : (seg == 0 ? 0 : kBlockDim), z1 = seg < 0 ? 0 : (seg == 0 ? kBlockDim : kBlockDim + M);
+        const int nb = topo.neighbour(b, halo_block(x), halo_block(y), seg);
+        if (nb < 0) {
+          for (int z = z0; z < z1; ++z) row[z + M] = T{};
+          continue;
+        }
+        const T* s = src + static_cast<std::size_t>(nb) * kBlockVoxels + static_cast<std::size_t>(local_index(x, y, 0));
+        for (int z = z0; z < z1; ++z) row[z + M] = s[z & 7];
+      }
+    }
+}
+
+// Component a's stencil inside the window of the block with origin `org`: the index of
+// corner 0 and the 8 trilinear weights (the same products, in the same order, as
+// stencil_of), or false if a corner lies outside the window.
+template <int M>
+inline bool window_stencil(const PointCoords& pc, const Int3& org, int a, int& l0, float w[8]) {
+  const int o[3] = {org.x, org.y, org.z};
+  int base[3];
+  float f[3];
+  for (int ax = 0; ax < 3; ++ax) {
+    base[ax] = (ax == a ? pc.bi[ax] : pc.bh[ax]) - o[ax];
+    f[ax] = ax == a ? pc.fi[ax] : pc.fh[ax];
+    if (base[ax] < -M || base[ax] > kBlockDim + M - 2) return false;
+  }
+  const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
+  for (int k = 0; k < 8; ++k) w[k] = wx[k >> 2] * wy[(k >> 1) & 1] * wz[k & 1];
+  l0 = Window<M>::index(base[0], base[1], base[2]);
+  return true;
+}
+
+// Particles of block b: its cells are consecutive in the bins, so they are one range.
+inline std::pair<uint32_t, uint32_t> block_particles(const ParticleBins& bins, std::size_t b) {
+  return {bins.cell_start[b * kBlockVoxels], bins.cell_start[(b + 1) * kBlockVoxels]};
+}
+
+}  // namespace
+
+// G2P and advection walk the blocks and, in each, its particles in bin order (sorted by
+// cell), reading the grid through the block's window; each particle is written once, at
+// its own index, so the result is the same in any order and for any thread count. A
+// stencil that leaves the window (an RK2 midpoint more than a cell outside the block)
+// takes the general lookup (stencil_of), which gives the same floats.
 void grid_to_particles(const SparseTopology& topo, double h, const ParticleBins& bins,
                        const FaceArrays& u_new, const FaceArrays& u_old, float flip,
                        std::span<const Vec3f> pos, std::span<Vec3f> vel, std::span<Vec3f> grid_vel,
                        bool threaded, const FaceFlags* boundary) {
+  using W = Window<1>;
   const double inv = 1.0 / h;
-  for_range(pos.size(), 2048, threaded, [&](std::size_t a, std::size_t b) {
+  struct Buffers {
+    float un[3][W::N], uo[3][W::N];
+    uint8_t bd[3][W::N];
+  };
+  for_range(topo.num_blocks(), 1, threaded, [&](std::size_t b0, std::size_t b1) {
+    auto win = std::make_unique<Buffers>();
     Stencil st;
     PointCoords pc;
-    for (std::size_t s = a; s < b; ++s) {
-      const std::size_t i = bins.order[s];
-      const int hint = bins.block[i];
+    for (std::size_t b = b0; b < b1; ++b) {
+      const auto [s0, s1] = block_particles(bins, b);
+      if (s0 == s1) continue;
+      for (std::size_t c = 0; c < 3; ++c) {
+        load_window<1>(topo, b, u_new[c].data(), win->un[c]);
+        load_window<1>(topo, b, u_old[c].data(), win->uo[c]);
+        if (boundary != nullptr) load_window<1>(topo, b, (*boundary)[c].data(), win->bd[c]);
+      }
+      const Int3 org = topo.origin(b);
+      const int hint = static_cast<int>(b);
       int hb[3];
       hint_block(topo, hint, hb);
-      point_coords(pos[i], inv, pc);
-      Vec3f un, uo, fl{flip, flip, flip};
-      for (int c = 0; c < 3; ++c) {  // one stencil, two fields
-        stencil_of(topo, hint, hb, pc, c, st);
-        apply_stencil2(st, u_new[static_cast<std::size_t>(c)], u_old[static_cast<std::size_t>(c)], un[c], uo[c]);
-        if (boundary != nullptr) {
-          const std::vector<uint8_t>& bd = (*boundary)[static_cast<std::size_t>(c)];
-          for (int k = 0; k < 8; ++k)
-            if (st.id[k] >= 0 && bd[static_cast<std::size_t>(st.id[k])]) fl[c] = 0.0f;
+      for (uint32_t s = s0; s < s1; ++s) {
+        const std::size_t i = bins.order[s];
+        point_coords(pos[i], inv, pc);
+        Vec3f un, uo, fl{flip, flip, flip};
+        for (int c = 0; c < 3; ++c) {  // one stencil, two fields
+          const std::size_t cc = static_cast<std::size_t>(c);
+          int l0;
+          float w[8];
+          if (window_stencil<1>(pc, org, c, l0, w)) {
+            float a = 0, bsum = 0;
+            bool touched = false;
+            for (int k = 0; k < 8; ++k) {
+              const int l = l0 + W::corner(k);
+              a += w[k] * win->un[c][l];
+              bsum += w[k] * win->uo[c][l];
+              touched = touched || win->bd[c][l] != 0;
+            }
+            un[c] = a;
+            uo[c] = bsum;
+            if (boundary != nullptr && touched) fl[c] = 0.0f;
+            continue;
+          }
+          stencil_of(topo, hint, hb, pc, c, st);
+          apply_stencil2(st, u_new[cc], u_old[cc], un[c], uo[c]);
+          if (boundary != nullptr) {
+            const std::vector<uint8_t>& bd = (*boundary)[cc];
+            for (int k = 0; k < 8; ++k)
+              if (st.id[k] >= 0 && bd[static_cast<std::size_t>(st.id[k])]) fl[c] = 0.0f;
+          }
         }
+        // One touched boundary face makes the whole particle PIC: the normal component alone
+        // was not enough (the tilted-cup pour still reached 775 m/s at step 190).
+        const float f = std::min(fl[0], std::min(fl[1], fl[2]));
+        for (int c = 0; c < 3; ++c) vel[i][c] = f * (vel[i][c] + un[c] - uo[c]) + (1.0f - f) * un[c];
+        grid_vel[i] = 0.5f * (un + uo);
       }
-      // One touched boundary face makes the whole particle PIC: the normal component alone
-      // was not enough (the tilted-cup pour still reached 775 m/s at step 190).
-      const float f = std::min(fl[0], std::min(fl[1], fl[2]));
-      for (int c = 0; c < 3; ++c) vel[i][c] = f * (vel[i][c] + un[c] - uo[c]) + (1.0f - f) * un[c];
-      grid_vel[i] = 0.5f * (un + uo);
     }
   });
 }
@@ -347,26 +446,53 @@ void grid_to_particles(const SparseTopology& topo, double h, const ParticleBins&
 void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new, const FaceArrays& u_old,
                 double dt, const ParticleBins& bins, std::span<const Vec3f> grid_vel, std::span<Vec3f> pos,
                 bool threaded) {
+  // A margin of 2 cells: the midpoint moves up to about a cell at CFL 2.
+  using W = Window<2>;
   const float fdt = static_cast<float>(dt);
   const double inv = 1.0 / h;
-  for_range(pos.size(), 2048, threaded, [&](std::size_t a, std::size_t b) {
+  struct Buffers {
+    float un[3][W::N], uo[3][W::N];
+  };
+  for_range(topo.num_blocks(), 1, threaded, [&](std::size_t b0, std::size_t b1) {
+    auto win = std::make_unique<Buffers>();
     Stencil st;
     PointCoords pc;
-    for (std::size_t s = a; s < b; ++s) {
-      const std::size_t i = bins.order[s];
-      const int hint = bins.block[i];
+    for (std::size_t b = b0; b < b1; ++b) {
+      const auto [s0, s1] = block_particles(bins, b);
+      if (s0 == s1) continue;
+      for (std::size_t c = 0; c < 3; ++c) {
+        load_window<2>(topo, b, u_new[c].data(), win->un[c]);
+        load_window<2>(topo, b, u_old[c].data(), win->uo[c]);
+      }
+      const Int3 org = topo.origin(b);
+      const int hint = static_cast<int>(b);
       int hb[3];
       hint_block(topo, hint, hb);
-      const Vec3f mid = pos[i] + (0.5f * fdt) * grid_vel[i];
-      point_coords(mid, inv, pc);
-      Vec3f v;
-      for (int c = 0; c < 3; ++c) {  // the time-centred velocity (u_old + u_new) / 2 at mid
-        float un, uo;
-        stencil_of(topo, hint, hb, pc, c, st);
-        apply_stencil2(st, u_new[static_cast<std::size_t>(c)], u_old[static_cast<std::size_t>(c)], un, uo);
-        v[c] = 0.5f * (un + uo);
+      for (uint32_t s = s0; s < s1; ++s) {
+        const std::size_t i = bins.order[s];
+        const Vec3f mid = pos[i] + (0.5f * fdt) * grid_vel[i];
+        point_coords(mid, inv, pc);
+        Vec3f v;
+        for (int c = 0; c < 3; ++c) {  // the time-centred velocity (u_old + u_new) / 2 at mid
+          float un, uo;
+          int l0;
+          float w[8];
+          if (window_stencil<2>(pc, org, c, l0, w)) {
+            un = 0;
+            uo = 0;
+            for (int k = 0; k < 8; ++k) {
+              const int l = l0 + W::corner(k);
+              un += w[k] * win->un[c][l];
+              uo += w[k] * win->uo[c][l];
+            }
+          } else {
+            stencil_of(topo, hint, hb, pc, c, st);
+            apply_stencil2(st, u_new[static_cast<std::size_t>(c)], u_old[static_cast<std::size_t>(c)], un, uo);
+          }
+          v[c] = 0.5f * (un + uo);
+        }
+        pos[i] = pos[i] + fdt * v;
       }
-      pos[i] = pos[i] + fdt * v;
     }
   });
 }

@@ -140,6 +140,84 @@ TEST(Advect, UniformTranslation) {
   }
 }
 
+// Random face fields on a blob's topology (values in [-1, 1], boundary flags on ~10%).
+static FaceArrays random_faces(const Blob& s, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  FaceArrays f;
+  for (auto& a : f) {
+    a.resize(s.topo.num_cells());
+    for (float& x : a) x = u(rng);
+  }
+  return f;
+}
+
+// The windowed G2P (each block's faces copied once) against the per-point reference:
+// sample_faces without a hint (every corner looked up in the block hash) and the
+// boundary flags of the 8 corners found the same way. Bitwise: the same products summed
+// in the same order (a missing block's faces read 0, adding +0). PIC where a corner is a
+// boundary face of its component.
+TEST(GridToParticles, BitwiseEqualToPerPointSampling) {
+  Blob s = random_blob(20000, 6);
+  const FaceArrays un = random_faces(s, 7), uo = random_faces(s, 8);
+  FaceFlags bd;
+  std::mt19937 rng(9);
+  for (auto& a : bd) {
+    a.resize(s.topo.num_cells());
+    for (auto& x : a) x = (rng() % 10) == 0 ? 1 : 0;
+  }
+  const float flip = 0.95f;
+  for (const FaceFlags* boundary : std::array<const FaceFlags*, 2>{nullptr, &bd}) {
+    std::vector<Vec3f> v = s.vel, gv(v.size());
+    grid_to_particles(s.topo, s.h, s.bins, un, uo, flip, s.pos, v, gv, true, boundary);
+    for (std::size_t i = 0; i < s.pos.size(); ++i) {
+      const Vec3f x = s.pos[i];
+      const Vec3f a = sample_faces(s.topo, s.h, un, x, -1), b = sample_faces(s.topo, s.h, uo, x, -1);
+      float f = flip;
+      if (boundary != nullptr)
+        for (int c = 0; c < 3; ++c) {
+          int base[3];
+          for (int ax = 0; ax < 3; ++ax) {
+            const double g = x[ax] / s.h;
+            base[ax] = static_cast<int>(std::floor(ax == c ? g : g - 0.5));
+          }
+          for (int k = 0; k < 8; ++k) {
+            const long id = s.topo.cell_index({base[0] + (k >> 2), base[1] + ((k >> 1) & 1), base[2] + (k & 1)}, -1);
+            if (id >= 0 && bd[static_cast<std::size_t>(c)][static_cast<std::size_t>(id)]) f = 0.0f;
+          }
+        }
+      for (int c = 0; c < 3; ++c) {
+        const float want = f * (s.vel[i][c] + a[c] - b[c]) + (1.0f - f) * a[c];
+        ASSERT_EQ(v[i][c], want) << "particle " << i << " component " << c;
+      }
+      ASSERT_EQ(gv[i], 0.5f * (a + b)) << "particle " << i;
+    }
+  }
+}
+
+// The windowed RK2 against per-point sampling, bitwise, with steps long enough that many
+// midpoints leave the block's window (the general lookup then serves them).
+TEST(Advect, BitwiseEqualToPerPointSampling) {
+  Blob s = random_blob(20000, 10);
+  const FaceArrays un = random_faces(s, 11), uo = random_faces(s, 12);
+  for (double dt : {0.05, 0.4}) {
+    std::vector<Vec3f> gv(s.pos.size());
+    std::mt19937 rng(13);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    for (Vec3f& g : gv) g = {u(rng), u(rng), u(rng)};
+    std::vector<Vec3f> p = s.pos;
+    advect_rk2(s.topo, s.h, un, uo, dt, s.bins, gv, p);
+    const float fdt = static_cast<float>(dt);
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const Vec3f mid = s.pos[i] + (0.5f * fdt) * gv[i];
+      const Vec3f a = sample_faces(s.topo, s.h, un, mid, -1), b = sample_faces(s.topo, s.h, uo, mid, -1);
+      Vec3f w;
+      for (int c = 0; c < 3; ++c) w[c] = 0.5f * (a[c] + b[c]);
+      ASSERT_EQ(p[i], s.pos[i] + fdt * w) << "particle " << i << " dt " << dt;
+    }
+  }
+}
+
 // Level set of one particle at a cell centre: phi = |x_c - x_p| - r exactly (float, 1e-6).
 TEST(LiquidLevelSet, SingleParticleDistances) {
   Blob s;
