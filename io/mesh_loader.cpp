@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
@@ -122,6 +123,15 @@ LoadedMesh load_mesh(const fs::path& file, const Eigen::Vector3d& scale) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec))
     fail(file.string(), ": mesh file not found (expected an existing .obj or .stl file)");
+  {
+    // Exists but cannot be opened (permissions): say so, rather than tinyobjloader's or
+    // the STL reader's own words (tests/io/bad_input_test.cpp, Unreadable).
+    errno = 0;
+    std::ifstream probe(file, std::ios::binary);
+    if (!probe)
+      fail(file.string(), ": cannot read the mesh file (", errno ? std::strerror(errno) : "open failed",
+           "); expected a readable .obj or .stl file");
+  }
   LoadedMesh out;
   const std::string ext = lower_extension(file);
   if (ext == ".obj") out.mesh = read_obj(file, out.warnings);

@@ -4,7 +4,9 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <functional>
 #include <set>
@@ -211,9 +213,20 @@ std::string where_in_text(const std::string& text, std::size_t byte) {
     }
   }
   const std::size_t b = at > 30 ? at - 30 : 0;
-  std::string near = text.substr(b, std::min<std::size_t>(50, text.size() - b));
-  for (char& c : near)
-    if (c == '\n' || c == '\r' || c == '\t') c = ' ';
+  // Control characters and bytes >= 0x80 are shown as \xHH: a binary file's NUL would end
+  // the message (what() is a C string) and its bytes would garble a terminal
+  // (tests/io/bad_input_test.cpp, SceneBinaryGarbage).
+  std::string near;
+  for (const char c : text.substr(b, std::min<std::size_t>(50, text.size() - b))) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '\n' || c == '\r' || c == '\t') near += ' ';
+    else if (u < 0x20 || u >= 0x7f) {
+      static const char* const hex = "0123456789abcdef";
+      near += "\\x";
+      near += hex[u >> 4];
+      near += hex[u & 15];
+    } else near += c;
+  }
   return "at line " + std::to_string(line) + ", column " + std::to_string(col) + ", near `" + near + "`";
 }
 
@@ -706,10 +719,15 @@ Scene load_scene(const fs::path& file, const SceneOptions& options) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec))
     throw SceneError(file.string(), {{"", "scene file not found; expected a readable JSON file"}});
+  errno = 0;
   std::ifstream in(file);
+  if (!in)  // exists but cannot be opened: permissions (tests/io/bad_input_test.cpp, Unreadable)
+    throw SceneError(file.string(), {{"", std::string("cannot read the scene file (") +
+                                              (errno ? std::strerror(errno) : "open failed") +
+                                              "); expected a readable JSON file"}});
   std::stringstream ss;
   ss << in.rdbuf();
-  if (!in && !in.eof()) throw SceneError(file.string(), {{"", "cannot read the scene file"}});
+  if (!in && !in.eof()) throw SceneError(file.string(), {{"", "cannot read the scene file; expected a readable JSON file"}});
   return parse_scene(ss.str(), file, options);
 }
 

@@ -8,7 +8,9 @@
 #include <urdf_parser/urdf_parser.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <deque>
 #include <fstream>
 #include <map>
@@ -163,10 +165,14 @@ std::optional<fs::path> resolve_mesh_uri(std::string_view uri, const fs::path& u
 planner::RobotModel load_urdf(const fs::path& file, const UrdfOptions& options,
                               std::vector<std::string>* warnings) {
   if (!exists_file(file)) fail(file.string(), ": URDF file not found (expected a readable file)");
+  errno = 0;
   std::ifstream in(file);
+  if (!in)  // exists but cannot be opened: permissions (tests/io/bad_input_test.cpp, Unreadable)
+    fail(file.string(), ": cannot read the URDF file (", errno ? std::strerror(errno) : "open failed",
+         "); expected a readable file");
   std::stringstream ss;
   ss << in.rdbuf();
-  if (!in && !in.eof()) fail(file.string(), ": cannot read the URDF file");
+  if (!in && !in.eof()) fail(file.string(), ": cannot read the URDF file; expected a readable file");
   urdf::ModelInterfaceSharedPtr urdf;
   std::string errors;
   try {

@@ -7,6 +7,8 @@
 // alone) and asserts that the message contains the file's name and every `expect` string
 // (the field, and the expectation). No tolerances: messages are matched as substrings.
 #include <gtest/gtest.h>
+#include <sys/fsuid.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstring>
@@ -88,6 +90,10 @@ std::vector<Case> cases() {
        {"/liquid/viscosity", "found -1", "expected a dynamic viscosity >= 0"}},
       {"NegativeTimeStep", Load::Scene, {{"s.json", scene(R"(, "time": {"dt": -0.01})")}},
        {"/time/dt", "expected a time step"}},
+      {"NegativeBoxSize", Load::Scene, {{"s.json", scene(R"(, "liquid": {"boxes": [{"size": [0.1, -0.1, 0.1]}]})")}},
+       {"/liquid/boxes/0/size", "expected [x, y, z] full extents in (0, 1000] m"}},
+      {"InfiniteViaOverflowInVector", Load::Scene, {{"s.json", scene(R"(, "gravity": [0, 0, -1e400])")}},
+       {"not valid JSON", "numbers within"}},
       {"ZeroBoxSize", Load::Scene, {{"s.json", scene(R"(, "liquid": {"boxes": [{"size": [0, 1, 1]}]})")}},
        {"/liquid/boxes/0/size", "expected [x, y, z] full extents in (0, 1000] m"}},
       {"HugeBoxSize", Load::Scene,
@@ -208,6 +214,21 @@ std::vector<Case> cases() {
        {"vertex 1", "expected finite coordinates"}},
       {"UnknownMeshFormat", Load::Mesh, {{"m.ply", "ply\n"}}, {"unknown mesh format '.ply'", "expected .obj or .stl"}},
       {"MeshIsAFolder", Load::Mesh, {{"dir.obj/", ""}}, {"mesh file not found"}},
+      {"StlBinaryWithoutTriangles", Load::Mesh, {{"m.stl", std::string(84, '\0')}}, {"the mesh has no faces"}},
+      {"StlBinaryCountBeyondFile", Load::Mesh, {{"m.stl", [] {
+                                     std::string b(84 + 50, '\0');
+                                     b[82] = 1;  // 65536 triangles claimed, one present
+                                     return b;
+                                   }()}},
+       {"not an STL file"}},
+      {"ObstacleMeshWithoutFaces", Load::Scene,
+       {{"s.json", scene(R"(, "obstacles": {"meshes": [{"mesh": "flat.obj"}]})")}, {"flat.obj", "v 0 0 0\nv 1 0 0\n"}},
+       {"/obstacles/meshes/0/mesh", "flat.obj", "the mesh has no faces"}},
+      // --- the scene file itself -----------------------------------------------------
+      {"SceneMissingFile", Load::Scene, {{"", ""}}, {"scene file not found", "expected a readable JSON file"}},
+      {"SceneIsAFolder", Load::Scene, {{"s.json/", ""}}, {"scene file not found"}},
+      {"SceneBinaryGarbage", Load::Scene, {{"s.json", std::string("\xff\xfe\x00\x01{", 5)}},
+       {"not valid JSON", "near `\\xff\\xfe\\x00\\x01{`", "expected a JSON object"}},
   };
 }
 
@@ -226,7 +247,7 @@ TEST_P(BadInput, NamesFileFieldAndExpectation) {
     }
     std::ofstream(dir / f.name, std::ios::binary) << f.content;
   }
-  const std::string first = c.files[0].name.empty() ? "missing.urdf" : c.files[0].name;
+  const std::string first = c.files[0].name.empty() ? (c.load == Load::Scene ? "missing.json" : "missing.urdf") : c.files[0].name;
   const fs::path file = dir / (first.back() == '/' ? first.substr(0, first.size() - 1) : first);
   std::string message;
   try {
@@ -246,6 +267,62 @@ TEST_P(BadInput, NamesFileFieldAndExpectation) {
 
 INSTANTIATE_TEST_SUITE_P(Table, BadInput, testing::ValuesIn(cases()),
                          [](const testing::TestParamInfo<Case>& i) { return std::string(i.param.name); });
+
+// Unreadable files (the issue's "missing or unreadable"): a scene, a URDF, an OBJ and an
+// STL that exist but cannot be opened (mode 000) are refused naming the file, the reason
+// and what was expected. Root reads a file whatever its mode, and CI runs as root, so the
+// loads run with the filesystem uid of nobody (setfsuid: this thread only; the kernel
+// drops CAP_DAC_OVERRIDE with it and gives it back when fsuid returns to 0).
+TEST(BadInputUnreadable, NamesFileReasonAndExpectation) {
+  const fs::path dir = fs::temp_directory_path() / ("decant_unreadable_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  struct Item {
+    Load load;
+    const char* name;
+    std::string content;
+    std::vector<std::string> expect;
+  };
+  const std::vector<Item> items = {
+      {Load::Scene, "s.json", scene(), {"cannot read the scene file (Permission denied)", "expected a readable JSON file"}},
+      {Load::Urdf, "r.urdf", urdf(), {"cannot read the URDF file (Permission denied)", "expected a readable file"}},
+      {Load::Mesh, "m.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+       {"cannot read the mesh file (Permission denied)", "expected a readable .obj or .stl file"}},
+      {Load::Mesh, "m.stl", "solid x\nendsolid x\n", {"cannot read the mesh file (Permission denied)"}},
+  };
+  for (const Item& it : items) {
+    const fs::path file = dir / it.name;
+    std::ofstream(file) << it.content;
+    ASSERT_EQ(::chmod(file.c_str(), 0), 0);
+  }
+  const bool root = ::geteuid() == 0;
+  if (root) ::setfsuid(65534);
+  std::vector<std::string> messages;
+  bool readable = false;
+  for (const Item& it : items) {
+    const fs::path file = dir / it.name;
+    readable = readable || std::ifstream(file).is_open();
+    std::string message;
+    try {
+      switch (it.load) {
+        case Load::Scene: io::load_scene(file); break;
+        case Load::Urdf: io::load_urdf(file); break;
+        case Load::Mesh: io::load_mesh(file); break;
+      }
+    } catch (const Error& e) {
+      message = e.what();
+    }
+    messages.push_back(message);
+  }
+  if (root) ::setfsuid(0);
+  fs::remove_all(dir);
+  if (readable) GTEST_SKIP() << "mode-000 files stay readable here (no CAP_SETUID to drop the filesystem uid?)";
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    EXPECT_NE(messages[i].find(items[i].name), std::string::npos) << "the file is not named in:\n" << messages[i];
+    for (const std::string& e : items[i].expect)
+      EXPECT_NE(messages[i].find(e), std::string::npos) << "no '" << e << "' in:\n" << messages[i];
+  }
+}
 
 // Particle counts beyond memory: refused with the estimate, naming the field that sets the
 // count (io/memory_budget.h). 1e-5 m spacing in half a 0.28 m bottle is ~1e11 particles.
