@@ -11,11 +11,14 @@
 #include <random>
 
 #include "planner/energies/constraints.h"
+#include "planner/energies/guidance.h"
+#include "planner/energies/trust_region.h"
 #include "planner/energies/obstacle.h"
 #include "planner/energies/pouring.h"
 #include "planner/energies/smooth.h"
 #include "io/scene_to_problem.h"
 #include "planner/initialization.h"
+#include "planner/planning_loop.h"
 #include "tests/io/iiwa_problem.h"
 
 namespace {
@@ -177,6 +180,115 @@ void BM_EvaluationBundled(benchmark::State& state) {
   state.counters["spheres_x_rows"] = static_cast<double>(opt.kinematics().spheres()) * p.steps();
 }
 BENCHMARK(BM_EvaluationBundled)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+
+// --- The refinement (Algorithm 1, k >= 3) at the paper's size, without simulating ------
+// Q_C2 of the bundled scene, and L synthetic c_guide* terms shaped like a real pass's
+// (issue 8: ~54,000 valid streamlines at 60k particles): particle j leaves the opening
+// at a phase-2 row that varies with j, 5 mm around the opening centre, at 0.2-0.5 m/s,
+// and falls freely for M points (the analyser's S2 segments: K = 21 and grown); the
+// curve is stored in the container frame at that row, as the analyser hands it over.
+const planner::Trajectory& bundled_q_c2() {
+  static const planner::Trajectory q = planner::initialize(bundled_problem()).q_c2;
+  return q;
+}
+
+void add_synthetic_terms(planner::GuidanceEnergy& guide, const planner::PouringProblem& p,
+                         const planner::Trajectory& q, std::size_t terms, int points) {
+  const std::vector<kernels::Pose> poses = planner::container_poses(p, q);
+  planner::TrajectoryKinematics kin(p);
+  kin.compute(q.q);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int first = p.phase_steps() - 100, rows = p.steps() - points - first;
+  const Eigen::Vector3d g(0, 0, -9.81);
+  for (std::size_t j = 0; j < terms; ++j) {
+    const int row = first + static_cast<int>(j % static_cast<std::size_t>(rows));
+    const Eigen::Vector3d x0 = kin.opening(row) + 0.005 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    Eigen::Vector3d v = p.target_opening - kin.opening(row);
+    v.z() = 0;
+    v = (0.35 + 0.15 * u(rng)) * v.normalized() + Eigen::Vector3d(0.05 * u(rng), 0.05 * u(rng), 0);
+    const Eigen::Isometry3d inv = poses[static_cast<std::size_t>(row)].isometry().inverse();
+    std::vector<Eigen::Vector3d> curve(static_cast<std::size_t>(points));
+    for (int m = 0; m < points; ++m) {
+      const double t = m * p.dt;
+      curve[static_cast<std::size_t>(m)] = inv * (x0 + v * t + 0.5 * g * t * t);
+    }
+    guide.add_term(j, row, curve);
+  }
+}
+
+// c_guide* alone, value + gradient: Args = {terms, points per curve}.
+void BM_GuidanceEnergy(benchmark::State& state) {
+  const auto& p = bundled_problem();
+  const planner::Trajectory& q = bundled_q_c2();
+  planner::GuidanceEnergy guide(1.0, planner::GuidanceEnergy::Scale::Sum);
+  add_synthetic_terms(guide, p, q, static_cast<std::size_t>(state.range(0)), static_cast<int>(state.range(1)));
+  planner::TrajectoryKinematics kin(p);
+  kin.compute(q.q);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(p.steps(), p.dofs());
+  guide.evaluate(kin, &g);  // the first evaluation after add_term indexes the terms by row
+  for (auto _ : state) {
+    g.setZero();
+    benchmark::DoNotOptimize(guide.evaluate(kin, &g));
+  }
+  state.counters["terms"] = static_cast<double>(guide.terms());
+  state.SetItemsProcessed(state.iterations() * state.range(0));
+}
+BENCHMARK(BM_GuidanceEnergy)->Args({6000, 40})->Args({54000, 20})->Args({54000, 40})->Args({54000, 80})
+    ->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+
+// One refinement objective evaluation with gradient: kinematics + every term of (1) with
+// (3) (as the planning loop builds it) + c_trust, L = range(0) terms of 40 points.
+void refinement_optimizer(planner::TrajectoryOptimizer& opt, const planner::PouringProblem& p,
+                          const planner::Trajectory& q, std::size_t terms) {
+  planner::add_initialization_energies(opt, p, 0.0);
+  planner::add_phase2_energies(opt, p);
+  auto guide = std::make_unique<planner::GuidanceEnergy>(1.0, planner::GuidanceEnergy::Scale::Sum);
+  add_synthetic_terms(*guide, p, q, terms, 40);
+  opt.add_energy(std::move(guide));
+  opt.add_energy(std::make_unique<planner::TrustRegionEnergy>(q.q, 100.0));
+}
+void BM_RefinementEvaluation(benchmark::State& state) {
+  const auto& p = bundled_problem();
+  const planner::Trajectory& q = bundled_q_c2();
+  planner::TrajectoryOptimizer opt(p);
+  refinement_optimizer(opt, p, q, static_cast<std::size_t>(state.range(0)));
+  Eigen::MatrixXd qq = q.q, g;
+  opt.evaluate(qq, &g);  // indexes c_guide*'s terms (once per refinement)
+  for (auto _ : state) {
+    qq(1, 0) += 1e-12;
+    benchmark::DoNotOptimize(opt.evaluate(qq, &g));
+  }
+}
+BENCHMARK(BM_RefinementEvaluation)->Arg(0)->Arg(54000)->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()->UseRealTime();
+
+// A whole refinement optimization Q_Ck>2 from Q_C2 (Table 2's "each Q_Ck>2 < 3 s"), with
+// L = range(0) synthetic terms and the scene's trust weight (100).
+void BM_RefinementSolve(benchmark::State& state) {
+  const auto& p = bundled_problem();
+  const planner::Trajectory& q = bundled_q_c2();
+  for (auto _ : state) {
+    planner::TrajectoryOptimizer opt(p);
+    refinement_optimizer(opt, p, q, static_cast<std::size_t>(state.range(0)));
+    const planner::SolveOutcome out = opt.solve(q, "refinement");
+    state.counters["feasible"] = out.record.feasible;
+    state.counters["evaluations"] = out.record.evaluations;
+    state.counters["solve_s"] = out.record.seconds;
+    state.counters["ms_per_evaluation"] = 1e3 * out.record.seconds_per_evaluation;
+    state.counters["delta_q"] = planner::trajectory_distance(q, out.trajectory);
+    for (const auto& t : out.record.terms)
+      if (t.name == "guide") state.counters["guide"] = t.value;
+    if (!out.record.iterations.empty())
+      for (const auto& t : out.record.iterations.front().terms)
+        if (t.name == "guide") state.counters["guide_start"] = t.value;
+    state.counters["objective_start"] = out.record.iterations.empty() ? 0.0 : out.record.iterations.front().objective;
+    state.counters["objective"] = out.record.objective;
+    state.counters["status_maxeval"] = out.record.status.find("eval") != std::string::npos;
+  }
+}
+BENCHMARK(BM_RefinementSolve)->Arg(6000)->Arg(54000)->Unit(benchmark::kSecond)->Iterations(1)
+    ->MeasureProcessCPUTime()->UseRealTime();
 
 }  // namespace
 

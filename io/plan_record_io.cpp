@@ -50,6 +50,11 @@ nlohmann::json iteration_to_json(const planner::LoopIteration& it) {
   j["k"] = it.k;
   j["energies"] = energies;
   j["delta_q"] = number(it.delta_q);
+  if (it.k >= 3) {  // the acceptance rule of planner/planning_loop.h (replayed on --resume, not read back)
+    j["start_k"] = it.start_k;
+    j["trust_weight"] = number(it.trust_weight);
+    j["accepted"] = it.accepted;
+  }
   j["outcome"] = it.simulated ? outcome_to_json(it.pass.outcome) : nlohmann::json();
   j["seconds"] = {{"simulate", it.pass.simulate_seconds},
                   {"analyse", it.pass.analyse_seconds},

@@ -73,4 +73,22 @@ planner::PouringProblem load_pouring_problem(const std::filesystem::path& scene_
   return scene_to_problem(load_scene(scene_file), options);
 }
 
+planner::LoopOptions loop_options_from_scene(const Scene& scene) {
+  planner::LoopOptions lo;
+  lo.max_iterations = scene.planner.max_iterations;
+  lo.stop_delta = scene.planner.stop_epsilon;
+  lo.trust_weight = scene.planner.trust_weight;
+  lo.guide_weight = scene.planner.guide_weight;
+  lo.streamline.window = scene.planner.window;
+  lo.streamline.epsilon = scene.planner.fit_epsilon;
+  lo.streamline.dt = scene.time.dt;
+  lo.streamline.gravity = scene.gravity;
+  try {
+    lo.streamline.validate();
+  } catch (const Error& e) {
+    fail(scene.file.string(), ": /planner/window or /planner/fit_epsilon: ", e.what());
+  }
+  return lo;
+}
+
 }  // namespace decant::io

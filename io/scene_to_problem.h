@@ -13,6 +13,7 @@
 //   hint_height <- planner::hint_height_for_clearance: c_hint's target above c_Os0 at
 //                 which the horizontal source container keeps ε (planner/hint_target.h)
 //   q_1        <- robot.start; limits from the URDF
+// loop_options_from_scene: the planning loop's options from /planner, /time and /gravity.
 // Throws decant::Error naming the scene file and what is missing (no robot, no source or
 // target, a container not analysed) or inconsistent (planner::PouringProblem::validate).
 #pragma once
@@ -20,6 +21,7 @@
 #include <filesystem>
 
 #include "io/scene.h"
+#include "planner/planning_loop.h"
 #include "planner/problem.h"
 
 namespace decant::io {
@@ -36,5 +38,11 @@ planner::PouringProblem scene_to_problem(const Scene& scene, const ProblemOption
 // load_scene + scene_to_problem.
 planner::PouringProblem load_pouring_problem(const std::filesystem::path& scene_file,
                                              const ProblemOptions& options = {});
+
+// The planning loop's options as a scene sets them (/planner: max_iterations,
+// stop_epsilon, trust_weight, guide_weight, window, fit_epsilon; /time/dt; /gravity): what `decant
+// plan`, `decant bench paper`, the C API and the scene tests run (cancel, progress and
+// on_frame are left unset). Throws decant::Error naming the scene file on a bad window or ε.
+planner::LoopOptions loop_options_from_scene(const Scene& scene);
 
 }  // namespace decant::io

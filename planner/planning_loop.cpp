@@ -1,7 +1,6 @@
 #include "planner/planning_loop.h"
 #include "planner/energies/trust_region.h"
 
-#include <sys/resource.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -13,12 +12,48 @@
 #include <spdlog/spdlog.h>
 
 #include "kernels/error.h"
+#include "kernels/process_time.h"
 #include "planner/energies/guidance.h"
 
 namespace decant::planner {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// A non-owning view of an energy: the accepted iterate's c_guide* serves every
+// iteration that starts from it (a rejected step is retried with the same streamlines).
+class SharedEnergy final : public Energy {
+ public:
+  explicit SharedEnergy(std::shared_ptr<const Energy> e) : Energy(e->name()), e_(std::move(e)) {}
+  double evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const override {
+    return e_->evaluate(kin, grad);
+  }
+
+ private:
+  std::shared_ptr<const Energy> e_;
+};
+
+// The loop's state between iterations: the accepted iterate and the trust weight.
+struct Accepted {
+  Trajectory q;
+  double in_target = 0;
+  int k = 2;
+  double trust = 0;
+};
+
+// The acceptance rule of planning_loop.h for a simulated step `it` started from `acc`.
+// Returns whether it is accepted, updating `acc` (its streamlines are the caller's).
+bool accept_step(const LoopOptions& o, Accepted& acc, const LoopIteration& it) {
+  if (o.trust_weight <= 0 || it.pass.outcome.in_target >= acc.in_target) {
+    acc.q = it.trajectory;
+    acc.in_target = it.pass.outcome.in_target;
+    acc.k = it.k;
+    acc.trust = std::max(o.trust_weight, 0.5 * acc.trust);
+    return true;
+  }
+  acc.trust *= 4.0;
+  return false;
+}
 
 bool cancel_requested(const LoopOptions& o) {
   return (o.cancel && o.cancel->load()) || (o.cancel_requested && o.cancel_requested());
@@ -28,11 +63,7 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-double process_cpu_seconds() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
-}
+using kernels::process_cpu_seconds;
 
 }  // namespace
 
@@ -178,10 +209,12 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     out.iterations.push_back(std::move(it));
     if (on_iteration) on_iteration(out.iterations.back());
   };
-  auto guide = std::make_unique<GuidanceEnergy>(options.guide_weight);
+  auto new_guide = [&options] { return std::make_shared<GuidanceEnergy>(options.guide_weight); };
+  std::shared_ptr<GuidanceEnergy> guide = new_guide();  // the accepted iterate's streamlines
   // The optimizer polls the same flag as the simulation steps (between evaluations).
   const std::function<bool()> cancelled = [&options] { return cancel_requested(options); };
-  Trajectory current;
+  Accepted acc;
+  acc.trust = options.trust_weight;
   int first_k = 3;
 
   if (resume && resume->size() >= 2) {
@@ -189,15 +222,24 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     // trajectory by simulating it again (deterministic: the same terms as the first time).
     out.iterations = *resume;
     const LoopIteration& last = resume->back();
-    current = last.trajectory;
+    // Replay the acceptance decisions (they depend only on the recorded outcomes).
+    for (LoopIteration& it : out.iterations)
+      if (it.k == 2) {
+        acc.q = it.trajectory;
+        acc.in_target = it.pass.outcome.in_target;
+      } else if (it.k >= 3) {
+        it.start_k = acc.k;
+        it.trust_weight = acc.trust;
+        it.accepted = accept_step(options, acc, it);
+      }
     first_k = last.k + 1;
     out.final_outcome = last.pass.outcome;
     if (last.k >= 3 && last.delta_q < options.stop_delta) {
       out.converged = true;
       first_k = 3 + options.max_iterations;  // nothing left to do
     } else if (first_k < 3 + options.max_iterations) {
-      simulate_pass(problem, liquid, current, options, guide.get(),
-                    "resume: simulate Q_C" + std::to_string(last.k), last.k);
+      simulate_pass(problem, liquid, acc.q, options, guide.get(),
+                    "resume: simulate Q_C" + std::to_string(acc.k), acc.k);
     }
   } else {
     // --- iterations 1 and 2: the initialization (Algorithm 1, lines 1-2) --------------
@@ -241,7 +283,8 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     it.simulated = true;
     it.wall_seconds = it.optimize_seconds + seconds_since(tw);
     it.busy_cores = (process_cpu_seconds() - cpu) / std::max(1e-9, seconds_since(tw));
-    current = init.q_c2;
+    acc.q = init.q_c2;
+    acc.in_target = it.pass.outcome.in_target;
     emit(std::move(it));
   }
 
@@ -256,23 +299,30 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     opt.set_cancel(cancelled);
     add_initialization_energies(opt, problem, /*hint_weight=*/0.0);
     add_phase2_energies(opt, problem);
-    opt.add_energy(std::move(guide));
-    if (options.trust_weight > 0) opt.add_energy(std::make_unique<TrustRegionEnergy>(current.q, options.trust_weight));
+    opt.add_energy(std::make_unique<SharedEnergy>(guide));
+    if (acc.trust > 0) opt.add_energy(std::make_unique<TrustRegionEnergy>(acc.q.q, acc.trust));
     if (options.progress) options.progress({"iteration " + std::to_string(k) + ": optimize", 0, 1});
-    SolveOutcome solved = opt.solve(current, "iteration " + std::to_string(k));
+    SolveOutcome solved = opt.solve(acc.q, "iteration " + std::to_string(k));
     it.optimize_seconds = seconds_since(tw);
     it.solve = solved.record;
     it.energies = solved.record.terms;
     it.trajectory = solved.trajectory;
-    it.delta_q = trajectory_distance(current, solved.trajectory);
-    guide = std::make_unique<GuidanceEnergy>(options.guide_weight);
-    it.pass = simulate_pass(problem, liquid, it.trajectory, options, guide.get(),
+    it.delta_q = trajectory_distance(acc.q, solved.trajectory);
+    it.start_k = acc.k;
+    it.trust_weight = acc.trust;
+    std::shared_ptr<GuidanceEnergy> next_guide = new_guide();
+    it.pass = simulate_pass(problem, liquid, it.trajectory, options, next_guide.get(),
                             "iteration " + std::to_string(k) + ": simulate", k);
     it.simulated = true;
     it.wall_seconds = seconds_since(tw);
     it.busy_cores = (process_cpu_seconds() - cpu) / std::max(1e-9, it.wall_seconds);
     const bool feasible = solved.record.feasible;
-    current = it.trajectory;
+    it.accepted = feasible && accept_step(options, acc, it);
+    if (it.accepted) guide = std::move(next_guide);
+    if (!it.accepted)
+      spdlog::info("plan: iteration {} rejected ({:.1f}% in the target against iteration {}'s {:.1f}%); "
+                   "retrying from iteration {} with trust weight {}",
+                   k, 100 * it.pass.outcome.in_target, acc.k, 100 * acc.in_target, acc.k, acc.trust);
     const double dq = it.delta_q;
     emit(std::move(it));
     if (!feasible) {
@@ -285,7 +335,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
       break;
     }
   }
-  out.final_trajectory = current;
+  out.final_trajectory = out.iterations.back().trajectory;
   out.final_outcome = out.iterations.back().pass.outcome;
   // The plan hands back the best trajectory it simulated (most liquid in the target), not
   // merely the last: c_guide*'s rigid-curve model can lead an iteration astray (it does not

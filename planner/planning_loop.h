@@ -16,6 +16,18 @@
 // then simulates its result Q_Ck for its outcome (and the next iteration's streamlines).
 // The loop stops when ‖Q_C(k−1) − Q_Ck‖ < stop_delta or after max_iterations.
 //
+// Accepting a step (not in the paper; on when trust_weight > 0). c_guide* models the liquid
+// well only near the simulated trajectory, so a refinement step can land less liquid than
+// the trajectory it started from (measured: bundled cup 97.4% → 96.8% → 92.7%). As in a
+// trust-region method, a step is accepted only if its simulation lands at least as much
+// liquid in the target as the accepted iterate; then the next iteration starts from it
+// (with its streamlines) and the trust weight relaxes (halved, down to trust_weight).
+// A step that lands less is rejected: the next iteration starts again from the accepted
+// iterate with the same streamlines and 4× the trust weight, i.e. a shorter step in the
+// same model. So the accepted outcomes never decrease, and repeated rejections shrink ΔQ
+// until the loop stops on stop_delta. ΔQ is measured from the iterate the step started at.
+// With trust_weight = 0 every step is accepted (the paper's Algorithm 1).
+//
 // ‖ΔQ‖ is the root mean square over rows of the per-row joint distance (rad or m):
 // sqrt(Σ_i ‖q_i − q'_i‖² / N), so the threshold does not depend on N.
 #pragma once
@@ -69,8 +81,10 @@ struct PassProgress {
 struct LoopOptions {
   int max_iterations = 8;          // refinement iterations (k ≥ 3) at most
   double stop_delta = 0.01;        // ‖ΔQ‖ (rad, RMS over rows) that ends the loop
-  double guide_weight = 1.0;       // weight of c_guide*
-  double trust_weight = 0.0;       // weight of c_trust around Q_C(k−1) (energies/trust_region.h); 0: the paper
+  double guide_weight = 1000.0;    // w of c_guide* = w · mean miss (energies/guidance.h, Scale::Mean)
+  // Weight of c_trust around the accepted iterate (energies/trust_region.h); 0: the paper's
+  // loop (every iterate accepted, no trust region). > 0: the trust region adapts (@file).
+  double trust_weight = 0.0;
   StreamlineParams streamline;     // K, ε; dt and gravity are taken from the setup
   const std::atomic<bool>* cancel = nullptr;              // polled every simulation step and
                                                           // every objective evaluation
@@ -103,6 +117,9 @@ struct LoopIteration {
   double optimize_seconds = 0;
   double wall_seconds = 0;
   double busy_cores = 0;                // process CPU seconds / wall seconds
+  int start_k = 0;                      // k ≥ 3: the accepted iterate the step started from
+  double trust_weight = 0;              // k ≥ 3: the weight of c_trust used
+  bool accepted = true;                 // k ≥ 3: the step was accepted (see @file)
   SolveRecord solve;                    // the optimization that produced Q_Ck
   Trajectory trajectory;                // Q_Ck
 };
@@ -134,9 +151,9 @@ std::vector<kernels::Pose> container_poses(const PouringProblem& problem, const 
 // Algorithm 1. `on_iteration` (optional) sees every iteration as soon as it is complete
 // (the CLI writes its record to disk there). Throws decant::Cancelled if cancelled.
 // `resume` (optional): iterations completed by an earlier run (at least 1 and 2, each with
-// its trajectory): the loop continues after the last one, re-simulating its trajectory to
-// rebuild the streamlines; the simulation is deterministic, so the result is the one an
-// uninterrupted run gives.
+// its trajectory and outcome): the loop replays their acceptance decisions from the
+// outcomes, re-simulates the accepted iterate to rebuild its streamlines and continues;
+// the simulation is deterministic, so the result is the one an uninterrupted run gives.
 PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const LoopOptions& options,
                 const std::function<void(const LoopIteration&)>& on_iteration = {},
                 const std::vector<LoopIteration>* resume = nullptr);

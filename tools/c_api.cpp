@@ -551,12 +551,8 @@ extern "C" decant_status decant_plan_run(decant_context* ctx, const decant_scene
     const io::Scene& sc = *scene->scene;
     if (!o.init_only) check_scene_budget(ctx, sc, /*with_analysis=*/true);
     planner::PouringProblem problem = io::scene_to_problem(sc);
-    planner::LoopOptions lo;
+    planner::LoopOptions lo = io::loop_options_from_scene(sc);  // what `decant plan` runs
     lo.max_iterations = o.init_only ? 0 : (o.max_iterations >= 0 ? o.max_iterations : sc.planner.max_iterations);
-    lo.stop_delta = sc.planner.stop_epsilon;
-    lo.trust_weight = sc.planner.trust_weight;
-    lo.streamline.window = sc.planner.window;
-    lo.streamline.epsilon = sc.planner.fit_epsilon;
     std::atomic<bool> cancel{false};
     lo.cancel = &cancel;
     const std::function<bool()> host_cancel = [&o] { return o.cancel && *o.cancel != 0; };

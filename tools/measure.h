@@ -1,14 +1,15 @@
 // @file measure.h
 // @brief The small measurements the benchmark commands (bench, bench paper, scale) report:
-// medians, the load average, CPU time and peak RSS of this process or its children.
+// medians, the load average, CPU time and peak RSS of this process or its children
+// (the last two from kernels/process_time.h).
 #pragma once
-
-#include <sys/resource.h>
 
 #include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <vector>
+
+#include "kernels/process_time.h"
 
 namespace decant::cli {
 
@@ -28,21 +29,10 @@ inline double load_average() {
   return l;
 }
 
-// CPU seconds (user + system) used so far: by this process, or by its waited-for children.
-inline double cpu_seconds(int who) {
-  rusage ru{};
-  getrusage(who, &ru);
-  return static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
-         1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
-}
-inline double process_cpu_seconds() { return cpu_seconds(RUSAGE_SELF); }
-inline double children_cpu_seconds() { return cpu_seconds(RUSAGE_CHILDREN); }
-
-// Peak resident set of this process, bytes.
-inline long peak_rss_bytes() {
-  rusage ru{};
-  getrusage(RUSAGE_SELF, &ru);
-  return ru.ru_maxrss * 1024L;  // Linux reports KiB
-}
+// CPU time and peak RSS: kernels/process_time.h (the planner layer uses them too).
+using kernels::children_cpu_seconds;
+using kernels::cpu_seconds;
+using kernels::peak_rss_bytes;
+using kernels::process_cpu_seconds;
 
 }  // namespace decant::cli

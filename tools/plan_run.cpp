@@ -110,23 +110,6 @@ void remove_stale_temporaries(const fs::path& dir) {
 
 }  // namespace
 
-planner::LoopOptions loop_options_from_scene(const io::Scene& scene) {
-  planner::LoopOptions lo;
-  lo.max_iterations = scene.planner.max_iterations;
-  lo.stop_delta = scene.planner.stop_epsilon;
-  lo.trust_weight = scene.planner.trust_weight;
-  lo.streamline.window = scene.planner.window;
-  lo.streamline.epsilon = scene.planner.fit_epsilon;
-  lo.streamline.dt = scene.time.dt;
-  lo.streamline.gravity = scene.gravity;
-  try {
-    lo.streamline.validate();
-  } catch (const Error& e) {
-    fail(scene.file.string(), ": /planner/window or /planner/fit_epsilon: ", e.what());
-  }
-  return lo;
-}
-
 int run_full_plan(const FullPlanOptions& options) {
   FullPlanOptions o = options;
   const fs::path dir(o.out);

@@ -18,6 +18,7 @@
 #include <string>
 
 #include "io/scene.h"
+#include "io/scene_to_problem.h"
 #include "planner/planning_loop.h"
 
 namespace decant::cli {
@@ -32,10 +33,9 @@ struct FullPlanOptions {
   std::string memory_budget;    // --memory-budget: "8G", "40%", …; empty: half the memory (io/memory_budget.h)
 };
 
-// The planning loop's options as a scene sets them (/planner, /time, /gravity): what
-// `decant plan` runs and what `decant bench paper` runs (cancel, progress and on_frame
-// are left unset). Throws decant::Error naming the scene file on a bad window or ε.
-planner::LoopOptions loop_options_from_scene(const io::Scene& scene);
+// The planning loop's options as a scene sets them (io/scene_to_problem.h, shared with the
+// scene tests and the C API).
+using io::loop_options_from_scene;
 
 // Returns the process exit code: 0 feasible, 1 infeasible or failed, 130 interrupted.
 int run_full_plan(const FullPlanOptions& options);

@@ -49,6 +49,7 @@ TrajectoryKinematics::TrajectoryKinematics(const PouringProblem& problem)
         for (int i = 0; i < n_; ++i) distance_[idx(i, k)] = d;
       }
   }
+  container_pose_.assign(n_, Eigen::Isometry3d::Identity());
   opening_.assign(n_, Eigen::Vector3d::Zero());
   opening_jac_.assign(static_cast<std::size_t>(n_) * 3 * d_, 0.0);
   axis_.assign(n_, Eigen::Vector3d::Zero());
@@ -122,6 +123,7 @@ void TrajectoryKinematics::compute_row(int i, int block) {
   const Eigen::Isometry3d world_T_container = data.link_pose[tip] * problem_.tip_T_container;
   const Eigen::Vector3d c = world_T_container * problem_.source_opening;
   const Eigen::Vector3d a = world_T_container.linear() * problem_.source_axis();
+  container_pose_[i] = world_T_container;
   opening_[i] = c;
   axis_[i] = a;
   Eigen::Map<Eigen::Matrix3Xd> Jc(opening_jac_.data() + 3 * d_ * i, 3, d_);
@@ -145,6 +147,15 @@ void TrajectoryKinematics::add_sphere_jacobian_t(int i, int k, const Eigen::Vect
   for (int d : sphere_dofs_[k]) {
     const Eigen::Vector3d& a = joint_axis_[row + d];
     out[d] += prismatic_[d] ? f.dot(a) : f.dot(a.cross(x - joint_origin_[row + d]));
+  }
+}
+
+void TrajectoryKinematics::add_tip_wrench_t(int i, const Eigen::Vector3d& F, const Eigen::Vector3d& M,
+                                            double* out) const {
+  const std::size_t row = static_cast<std::size_t>(i) * d_;
+  for (int d = 0; d < d_; ++d) {
+    const Eigen::Vector3d& a = joint_axis_[row + d];
+    out[d] += prismatic_[d] ? a.dot(F) : a.dot(M - joint_origin_[row + d].cross(F));
   }
 }
 

@@ -8,6 +8,7 @@
 // angular Jacobian). Sphere Jacobians are not stored: only the few spheres near an
 // obstacle need one, and J_ik column d is axis_d × (x_ik − origin_d) from the chain
 // joints' world axes and origins, which are stored per row (add_sphere_jacobian_t).
+// The container pose T_Od(q_i) itself is stored too (c_guide* works in the container frame).
 // compute() fills everything in parallel over a fixed partition of the rows into blocks
 // (oneTBB), so the result does not depend on the thread count. Storage is sized once by
 // the constructor; compute() allocates nothing.
@@ -61,6 +62,14 @@ class TrajectoryKinematics {
   void add_sphere_jacobian_t(int i, int k, const Eigen::Vector3d& f, double* out) const;
   // J_ik itself (allocates; for tests).
   Eigen::Matrix3Xd sphere_jacobian(int i, int k) const;
+  // out[d] += Σ_t f_t · J_{y_t}.col(d) for forces f_t at points y_t attached to the tip
+  // link (world), given as their sum F = Σ f_t and moment M = Σ y_t × f_t about the world
+  // origin: column d of J_y is a_d × (y − o_d) (revolute) or a_d (prismatic), so the sum
+  // is a_d · (M − o_d × F), resp. a_d · F. One wrench per row serves any number of
+  // points (c_guide*: every particle leaving at that row). `out` has D entries.
+  void add_tip_wrench_t(int i, const Eigen::Vector3d& F, const Eigen::Vector3d& M, double* out) const;
+  // world <- source container at row i (T_Od(q_i)).
+  const Eigen::Isometry3d& container_pose(int i) const { return container_pose_[i]; }
   const Eigen::Vector3d& opening(int i) const { return opening_[i]; }
   Eigen::Map<const Eigen::Matrix3Xd> opening_jacobian(int i) const {
     return {opening_jac_.data() + 3 * d_ * i, 3, d_};
@@ -83,6 +92,7 @@ class TrajectoryKinematics {
   std::vector<double> distance_;
   std::vector<Eigen::Vector3d> joint_axis_, joint_origin_;  // per (row, dof), world
   std::vector<char> prismatic_;                              // per dof
+  std::vector<Eigen::Isometry3d> container_pose_;
   std::vector<Eigen::Vector3d> opening_;
   std::vector<double> opening_jac_;
   std::vector<Eigen::Vector3d> axis_;

@@ -123,3 +123,114 @@ TEST(Guidance, GradientMatchesCentralDifferences) {
   EXPECT_EQ(g.row(0).norm(), 0.0);
   EXPECT_EQ(g.row(20).norm(), 0.0);
 }
+
+namespace {
+// 30 random free-fall curves on rows 1..15 (the gradient test's set).
+void add_random_terms(GuidanceEnergy& e, std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (std::size_t j = 0; j < 30; ++j) {
+    std::vector<Eigen::Vector3d> curve;
+    Eigen::Vector3d x(0.02 * u(rng), 0.02 * u(rng), 0.1), v(0.5 * u(rng), 0.5 * u(rng), 0.3);
+    for (int k = 0; k < 8; ++k) {
+      const double t = 0.03 * k;
+      curve.push_back(x + v * t + 0.5 * Eigen::Vector3d(0, 0, -9.81) * t * t);
+    }
+    e.add_term(j, 1 + static_cast<int>(j % 15), curve);
+  }
+}
+}  // namespace
+
+// The mean scale is the sum divided by the number of terms, value and gradient (to
+// rounding: the same partials, one more multiplication).
+TEST(Guidance, MeanIsSumOverTermCount) {
+  PouringProblem p = problem();
+  TrajectoryKinematics kin(p);
+  std::mt19937 rng(11);
+  Eigen::MatrixXd q = Eigen::MatrixXd::Random(p.steps(), 4);
+  kin.compute(q);
+  GuidanceEnergy sum(2.0, GuidanceEnergy::Scale::Sum), mean(2.0, GuidanceEnergy::Scale::Mean);
+  std::mt19937 rng2 = rng;
+  add_random_terms(sum, rng);
+  add_random_terms(mean, rng2);
+  Eigen::MatrixXd gs = Eigen::MatrixXd::Zero(q.rows(), 4), gm = gs;
+  const double vs = sum.evaluate(kin, &gs), vm = mean.evaluate(kin, &gm);
+  EXPECT_NEAR(vm, vs / 30.0, 1e-14 * vs);
+  EXPECT_LT((gm - gs / 30.0).norm(), 1e-13 * gs.norm());
+  EXPECT_GT(gs.norm(), 0.0);
+}
+
+// The per-row wrench (one Jacobian product per row) equals the per-term sum of
+// −J_yᵀ (c − y)/‖c − y‖ with J_y from forward kinematics at each term's row (the direct
+// form of the envelope-theorem gradient, guidance.h), and the value equals the distances
+// of the curves (rounded to float, as the energy stores them) transformed to world.
+// Tolerance 1e-12 relative: the two differ only in the order of floating-point operations.
+TEST(Guidance, RowWrenchEqualsPerTermJacobians) {
+  PouringProblem p = problem();
+  TrajectoryKinematics kin(p);
+  std::mt19937 rng(5);
+  Eigen::MatrixXd q = Eigen::MatrixXd::Random(p.steps(), 4);
+  kin.compute(q);
+  GuidanceEnergy e(1.0, GuidanceEnergy::Scale::Sum);
+  std::mt19937 copy = rng;
+  add_random_terms(e, rng);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(q.rows(), 4);
+  const double v = e.evaluate(kin, &g);
+  // The direct form, term by term.
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::MatrixXd g_direct = Eigen::MatrixXd::Zero(q.rows(), 4);
+  double v_direct = 0.0;
+  RobotData data(p.robot);
+  Eigen::Matrix3Xd J(3, 4);
+  for (std::size_t j = 0; j < 30; ++j) {
+    std::vector<Eigen::Vector3d> curve;
+    Eigen::Vector3d x(0.02 * u(copy), 0.02 * u(copy), 0.1), vel(0.5 * u(copy), 0.5 * u(copy), 0.3);
+    for (int k = 0; k < 8; ++k) {
+      const double t = 0.03 * k;
+      curve.push_back(x + vel * t + 0.5 * Eigen::Vector3d(0, 0, -9.81) * t * t);
+    }
+    const int row = 1 + static_cast<int>(j % 15);
+    forward_kinematics(p.robot, data, q.row(row).transpose());
+    const Eigen::Isometry3d T = data.link_pose[p.robot.tip_link] * p.tip_T_container;
+    for (auto& c : curve) c = T * c.cast<float>().cast<double>();  // the energy keeps floats
+    Eigen::Vector3d y;
+    const double d = distance_to_polyline(curve, p.target_opening, &y);
+    v_direct += d;
+    point_jacobian(p.robot, data, p.robot.tip_link, y, J);
+    g_direct.row(row) += (-J.transpose() * ((p.target_opening - y) / d)).transpose();
+  }
+  EXPECT_NEAR(v, v_direct, 1e-12 * v_direct);
+  EXPECT_LT((g - g_direct).norm(), 1e-12 * g_direct.norm());
+  EXPECT_GT(g_direct.norm(), 0.0);
+}
+
+// The chunked search (bounding spheres per 8 segments, guidance.h) finds the same minimum
+// as visiting every segment: 400 curves of 1 to 70 points (1 to 9 chunks), bent and
+// folded so the closest point lies anywhere along them, at random rows and poses.
+// Tolerance 1e-12 relative (the world transform's rounding); a pruning bug that skips the
+// chunk holding the minimum overestimates a distance by far more.
+TEST(Guidance, ChunkedSearchEqualsEverySegment) {
+  PouringProblem p = problem();
+  TrajectoryKinematics kin(p);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::MatrixXd q = Eigen::MatrixXd::Random(p.steps(), 4);
+  kin.compute(q);
+  GuidanceEnergy e(1.0, GuidanceEnergy::Scale::Sum);
+  double expected = 0.0;
+  RobotData data(p.robot);
+  for (std::size_t j = 0; j < 400; ++j) {
+    const int points = 1 + static_cast<int>(j % 70), row = 1 + static_cast<int>(j % 19);
+    std::vector<Eigen::Vector3d> curve;
+    Eigen::Vector3d x(0.3 * u(rng), 0.3 * u(rng), 0.3 * u(rng));
+    for (int k = 0; k < points; ++k) {
+      x += Eigen::Vector3d(0.05 * u(rng), 0.05 * u(rng), 0.05 * u(rng));
+      curve.push_back(x);
+    }
+    e.add_term(j, row, curve);
+    forward_kinematics(p.robot, data, q.row(row).transpose());
+    const Eigen::Isometry3d T = data.link_pose[p.robot.tip_link] * p.tip_T_container;
+    for (auto& c : curve) c = T * c.cast<float>().cast<double>();
+    expected += distance_to_polyline(curve, p.target_opening);
+  }
+  EXPECT_NEAR(e.evaluate(kin, nullptr), expected, 1e-12 * expected);
+}
