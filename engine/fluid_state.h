@@ -57,7 +57,7 @@ struct FluidState {
   std::vector<kernels::Vec3f> velocity;  // set by seeding; written by kGridToParticles, kPushOut
   std::vector<uint32_t> id;              // set by seeding (0..n-1); never written
   std::vector<kernels::Vec3f> previous_position;  // kAdvect: positions before advection (kPushOut)
-  std::vector<kernels::Vec3f> grid_velocity;  // kGridToParticles: (u_old + u_new)/2 at the particle (RK2)
+  std::vector<kernels::Vec3f> grid_velocity;  // kGridToParticles: (u_old + u_new)/2 at the particle (RK2), in bin order (bins.order)
 
   // --- time ---------------------------------------------------------------------------
   int step = 0;                          // Simulator::step, after kFrame

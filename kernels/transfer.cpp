@@ -383,6 +383,9 @@ void grid_to_particles(const SparseTopology& topo, double h, const ParticleBins&
                        bool threaded, const FaceFlags* boundary) {
   using W = Window<1>;
   const double inv = 1.0 / h;
+  DECANT_CHECK(pos.size() == bins.order.size() && vel.size() == pos.size() && grid_vel.size() == pos.size(),
+               "grid_to_particles: expected ", bins.order.size(), " binned particles, got ", pos.size(),
+               " positions, ", vel.size(), " velocities, ", grid_vel.size(), " grid velocities");
   struct Buffers {
     float un[3][W::N], uo[3][W::N];
     uint8_t bd[3][W::N];
@@ -405,7 +408,12 @@ void grid_to_particles(const SparseTopology& topo, double h, const ParticleBins&
       hint_block(topo, hint, hb);
       for (uint32_t s = s0; s < s1; ++s) {
         const std::size_t i = bins.order[s];
-        point_coords(pos[i], inv, pc);
+        // The binned copies (bins.sorted_pos/vel: the same floats as pos[i], vel[i]) are
+        // read in sequence; pos[i] and vel[i] through `order` were cache misses (perf
+        // annotate: the two loads were 29% of G2P's samples).
+        const Vec3f x{bins.sorted_pos[3 * s], bins.sorted_pos[3 * s + 1], bins.sorted_pos[3 * s + 2]};
+        const Vec3f v0{bins.sorted_vel[3 * s], bins.sorted_vel[3 * s + 1], bins.sorted_vel[3 * s + 2]};
+        point_coords(x, inv, pc);
         Vec3f un, uo, fl{flip, flip, flip};
         for (int c = 0; c < 3; ++c) {  // one stencil, two fields
           const std::size_t cc = static_cast<std::size_t>(c);
@@ -436,8 +444,10 @@ void grid_to_particles(const SparseTopology& topo, double h, const ParticleBins&
         // One touched boundary face makes the whole particle PIC: the normal component alone
         // was not enough (the tilted-cup pour still reached 775 m/s at step 190).
         const float f = std::min(fl[0], std::min(fl[1], fl[2]));
-        for (int c = 0; c < 3; ++c) vel[i][c] = f * (vel[i][c] + un[c] - uo[c]) + (1.0f - f) * un[c];
-        grid_vel[i] = 0.5f * (un + uo);
+        Vec3f out;
+        for (int c = 0; c < 3; ++c) out[c] = f * (v0[c] + un[c] - uo[c]) + (1.0f - f) * un[c];
+        vel[i] = out;
+        grid_vel[s] = 0.5f * (un + uo);
       }
     }
   });
@@ -450,6 +460,9 @@ void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new, c
   using W = Window<2>;
   const float fdt = static_cast<float>(dt);
   const double inv = 1.0 / h;
+  DECANT_CHECK(pos.size() == bins.order.size() && grid_vel.size() == pos.size(), "advect_rk2: expected ",
+               bins.order.size(), " binned particles, got ", pos.size(), " positions, ", grid_vel.size(),
+               " grid velocities");
   struct Buffers {
     float un[3][W::N], uo[3][W::N];
   };
@@ -470,7 +483,8 @@ void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new, c
       hint_block(topo, hint, hb);
       for (uint32_t s = s0; s < s1; ++s) {
         const std::size_t i = bins.order[s];
-        const Vec3f mid = pos[i] + (0.5f * fdt) * grid_vel[i];
+        const Vec3f x{bins.sorted_pos[3 * s], bins.sorted_pos[3 * s + 1], bins.sorted_pos[3 * s + 2]};
+        const Vec3f mid = x + (0.5f * fdt) * grid_vel[s];
         point_coords(mid, inv, pc);
         Vec3f v;
         for (int c = 0; c < 3; ++c) {  // the time-centred velocity (u_old + u_new) / 2 at mid
@@ -491,7 +505,7 @@ void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new, c
           }
           v[c] = 0.5f * (un + uo);
         }
-        pos[i] = pos[i] + fdt * v;
+        pos[i] = x + fdt * v;
       }
     }
   });

@@ -48,7 +48,10 @@ void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins&
 Vec3f sample_faces(const SparseTopology& topo, double h, const FaceArrays& u, Vec3f x, int hint);
 
 // FLIP/PIC blend (flip in [0,1]): v = flip (v + u_new(x) - u_old(x)) + (1 - flip) u_new(x).
-// Writes grid_vel = (u_old(x) + u_new(x)) / 2 for the first RK2 stage of advect_rk2.
+// Writes grid_vel[s] = (u_old(x) + u_new(x)) / 2 for the first RK2 stage of advect_rk2, in
+// bin order (s: the particle's place in bins.order), so that advection reads it in sequence.
+// Reads x and v from the bins (sorted_pos, sorted_vel): `bins` must have been built from
+// pos and vel as they are now (the engine bins them in the same substep).
 // With `boundary` (solid_boundary_faces), a component whose stencil touches a boundary
 // face of that component takes PIC, v_c = u_new,c(x): there u_old holds the particles'
 // transferred velocity into the wall while u_new holds the solid's, so their difference is
@@ -65,7 +68,8 @@ void grid_to_particles(const SparseTopology& topo, double h, const ParticleBins&
 
 // RK2 (midpoint) through the grid with the time-centred velocity w = (u_old + u_new) / 2
 // of the substep (u_old: after P2G, u_new: after projection):
-//   x += dt w(x + dt/2 w(x)),  w(x) = grid_vel.
+//   x += dt w(x + dt/2 w(x)),  w(x) = grid_vel (in bin order, as grid_to_particles writes it).
+// Reads x from bins.sorted_pos: `bins` must have been built from pos as it is now.
 // Second order in time and in space: exact for a uniform acceleration (free fall).
 void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new,
                 const FaceArrays& u_old, double dt, const ParticleBins& bins,

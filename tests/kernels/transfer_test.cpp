@@ -190,7 +190,11 @@ TEST(GridToParticles, BitwiseEqualToPerPointSampling) {
         const float want = f * (s.vel[i][c] + a[c] - b[c]) + (1.0f - f) * a[c];
         ASSERT_EQ(v[i][c], want) << "particle " << i << " component " << c;
       }
-      ASSERT_EQ(gv[i], 0.5f * (a + b)) << "particle " << i;
+    }
+    for (std::size_t k = 0; k < s.pos.size(); ++k) {  // grid_vel is in bin order
+      const std::size_t i = s.bins.order[k];
+      const Vec3f a = sample_faces(s.topo, s.h, un, s.pos[i], -1), b = sample_faces(s.topo, s.h, uo, s.pos[i], -1);
+      ASSERT_EQ(gv[k], 0.5f * (a + b)) << "particle " << i;
     }
   }
 }
@@ -208,8 +212,9 @@ TEST(Advect, BitwiseEqualToPerPointSampling) {
     std::vector<Vec3f> p = s.pos;
     advect_rk2(s.topo, s.h, un, uo, dt, s.bins, gv, p);
     const float fdt = static_cast<float>(dt);
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      const Vec3f mid = s.pos[i] + (0.5f * fdt) * gv[i];
+    for (std::size_t k = 0; k < p.size(); ++k) {
+      const std::size_t i = s.bins.order[k];  // grid_vel is in bin order
+      const Vec3f mid = s.pos[i] + (0.5f * fdt) * gv[k];
       const Vec3f a = sample_faces(s.topo, s.h, un, mid, -1), b = sample_faces(s.topo, s.h, uo, mid, -1);
       Vec3f w;
       for (int c = 0; c < 3; ++c) w[c] = 0.5f * (a[c] + b[c]);
