@@ -16,6 +16,7 @@
 #include "engine/viscosity.h"
 #include "kernels/error.h"
 #include "kernels/finite.h"
+#include "kernels/parallel_range.h"
 
 namespace decant::engine {
 
@@ -209,10 +210,16 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     // (two layers) so that the pressure does not see spurious zeros.
     for (std::size_t a = 0; a < 3; ++a) {
       S.valid[a].resize(S.u[a].size());
-      for (std::size_t i = 0; i < S.u[a].size(); ++i) S.valid[a][i] = S.weight[a][i] > 0 ? 1 : 0;
+      S.u_old[a].resize(S.u[a].size());
     }
+    kernels::for_range(S.u[0].size(), 1 << 15, thr, [&S](std::size_t b, std::size_t e) {
+      for (std::size_t a = 0; a < 3; ++a)
+        for (std::size_t i = b; i < e; ++i) S.valid[a][i] = S.weight[a][i] > 0 ? 1 : 0;
+    });
     kernels::extrapolate_velocity(S.topology, S.u, S.valid, 2, thr);
-    S.u_old = S.u;
+    kernels::for_range(S.u[0].size(), 1 << 15, thr, [&S](std::size_t b, std::size_t e) {
+      for (std::size_t a = 0; a < 3; ++a) std::copy(S.u[a].begin() + b, S.u[a].begin() + e, S.u_old[a].begin() + b);
+    });
   });
   auto* level_set = make(Node::kLiquidLevelSet, [this, &S, &m, h, thr] {
     kernels::liquid_level_set(S.topology, h, S.bins, m.particle_radius * h, S.phi, thr);
@@ -279,7 +286,10 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
                  thr);
   });
   auto* advect = make(Node::kAdvect, [this, &S, &m, h, thr] {
-    S.previous_position = S.position;
+    S.previous_position.resize(S.position.size());
+    kernels::for_range(S.position.size(), 1 << 14, thr, [&S](std::size_t b, std::size_t e) {
+      std::copy(S.position.begin() + b, S.position.begin() + e, S.previous_position.begin() + b);
+    });
     // The time-centred velocity (u_old + u_new) / 2 obeys the same boundary condition
     // (u_old is not read after G2P).
     kernels::set_solid_faces(S.solid_boundary, S.u_solid, S.u_old, thr);

@@ -6,6 +6,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <utility>
@@ -581,9 +582,32 @@ void set_solid_faces(const FaceFlags& boundary, const FaceArrays& u_solid, FaceA
   }
 }
 
+namespace {
+
+// A cell of the 27-neighbourhood and the squared distance (in h^2) from the centre cell's
+// centre to its nearest point: (number of non-zero offsets) / 4, less 1e-9 (see above).
+struct NearCell {
+  int d[3];
+  double bound;
+};
+constexpr std::array<NearCell, 27> near_cells() {
+  std::array<NearCell, 27> out{};
+  int k = 0;
+  for (int m = 0; m <= 3; ++m)
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz)
+          if ((dx != 0) + (dy != 0) + (dz != 0) == m) out[static_cast<std::size_t>(k++)] = {{dx, dy, dz}, m * 0.25 * (1 - 1e-9)};
+  return out;
+}
+constexpr std::array<NearCell, 27> kNearCells = near_cells();
+
+}  // namespace
+
 void liquid_level_set(const SparseTopology& topo, double h, const ParticleBins& bins, double radius,
                       std::vector<float>& phi, bool threaded) {
   phi.resize(topo.num_cells());
+  const double h2 = h * h;
   const float fh = static_cast<float>(h);
   for_range(topo.num_blocks(), 2, threaded, [&](std::size_t b0, std::size_t b1) {
     auto halo = std::make_unique<Halo>();
@@ -616,16 +640,20 @@ void liquid_level_set(const SparseTopology& topo, double h, const ParticleBins& 
         }
         const double cx = (o.x + c.x + 0.5) * h, cy = (o.y + c.y + 0.5) * h, cz = (o.z + c.z + 0.5) * h;
         double best2 = 1e30;
-        for (int dx = -1; dx <= 1; ++dx)
-          for (int dy = -1; dy <= 1; ++dy)
-            for (int dz = -1; dz <= 1; ++dz) {
-              const int k = Halo::index(c.x + dx, c.y + dy, c.z + dz);
-              for (uint32_t s = halo->begin[k]; s < halo->end[k]; ++s) {
-                const double ex = bins.sorted_pos[3 * s] - cx, ey = bins.sorted_pos[3 * s + 1] - cy,
-                             ez = bins.sorted_pos[3 * s + 2] - cz;
-                best2 = std::min(best2, ex * ex + ey * ey + ez * ez);
-              }
-            }
+        // The 27 cells nearest first (own, 6 faces, 12 edges, 8 corners); a cell whose
+        // nearest point is no closer than the best so far is skipped. The minimum does not
+        // depend on the order, so the result is the same float as scanning all 27; the
+        // bound is shrunk by 1e-9 for particles binned a rounding error outside their cell.
+        // Measured: most liquid-side voxels stop after their own cell.
+        for (const NearCell& nc : kNearCells) {
+          if (best2 <= nc.bound * h2) break;
+          const int k = Halo::index(c.x + nc.d[0], c.y + nc.d[1], c.z + nc.d[2]);
+          for (uint32_t s = halo->begin[k]; s < halo->end[k]; ++s) {
+            const double ex = bins.sorted_pos[3 * s] - cx, ey = bins.sorted_pos[3 * s + 1] - cy,
+                         ez = bins.sorted_pos[3 * s + 2] - cz;
+            best2 = std::min(best2, ex * ex + ey * ey + ez * ez);
+          }
+        }
         out = static_cast<float>(std::min(std::sqrt(best2) - radius, h));
       }
     }

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <array>
 #include <cmath>
+#include <map>
 #include <random>
 
 #include "kernels/seed.h"
@@ -238,6 +240,49 @@ TEST(LiquidLevelSet, SingleParticleDistances) {
   EXPECT_NEAR(phi[static_cast<std::size_t>(d)], 0.1 * std::sqrt(2.0) - r, 1e-6);
   const long far = s.topo.cell_index({6, 3, 3}, -1);
   EXPECT_GT(phi[static_cast<std::size_t>(far)], 0.0f);
+}
+
+// The level set (nearest cells first, stopping when no farther cell can be nearer)
+// against the brute-force scan of every particle of the 27 cells: bitwise, since the
+// minimum is exact whatever the order. Sparse particles so that many voxels have a few
+// occupied neighbours (where the early stop matters).
+TEST(LiquidLevelSet, BitwiseEqualToFullNeighbourhoodScan) {
+  Blob s = random_blob(3000, 14);
+  const double r = 0.0875;
+  std::vector<float> phi;
+  liquid_level_set(s.topo, s.h, s.bins, r, phi);
+  std::map<std::array<int, 3>, std::vector<std::size_t>> in_cell;
+  for (std::size_t i = 0; i < s.pos.size(); ++i)
+    in_cell[{static_cast<int>(std::floor(s.pos[i].x / s.h)), static_cast<int>(std::floor(s.pos[i].y / s.h)),
+             static_cast<int>(std::floor(s.pos[i].z / s.h))}].push_back(i);
+  std::size_t partial = 0;
+  for (std::size_t b = 0; b < s.topo.num_blocks(); ++b)
+    for (int l = 0; l < kBlockVoxels; ++l) {
+      const std::size_t id = b * kBlockVoxels + static_cast<std::size_t>(l);
+      if (!s.topo.active(id)) continue;
+      const Int3 o = s.topo.origin(b), c = local_coord(l);
+      const int x = o.x + c.x, y = o.y + c.y, z = o.z + c.z;
+      const double cx = (x + 0.5) * s.h, cy = (y + 0.5) * s.h, cz = (z + 0.5) * s.h;
+      int occupied = 0;
+      double best2 = 1e30;
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) {
+            auto it = in_cell.find({x + dx, y + dy, z + dz});
+            if (it == in_cell.end()) continue;
+            ++occupied;
+            for (std::size_t i : it->second) {
+              const double ex = s.pos[i].x - cx, ey = s.pos[i].y - cy, ez = s.pos[i].z - cz;
+              best2 = std::min(best2, ex * ex + ey * ey + ez * ez);
+            }
+          }
+      const float want = occupied == 27 ? static_cast<float>(-s.h)
+                         : occupied == 0 ? static_cast<float>(s.h)
+                                         : static_cast<float>(std::min(std::sqrt(best2) - r, s.h));
+      partial += occupied > 0 && occupied < 27 ? 1 : 0;
+      ASSERT_EQ(phi[id], want) << "voxel " << x << " " << y << " " << z;
+    }
+  EXPECT_GT(partial, 1000u);
 }
 
 // Seeding: 8 per voxel in a box aligned with the grid (exact count), inside the region,
