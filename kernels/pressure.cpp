@@ -7,6 +7,7 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 
@@ -394,10 +395,34 @@ void extrapolate_velocity(const SparseTopology& topo, FaceArrays& u, FaceFlags& 
   // well inside the dilation, and inactive voxels are never valid, so skipping them
   // changes no value that is read. Neighbours across the block's faces come from the six
   // face-neighbour blocks, looked up once per block.
+  //
+  // The flags of each layer are also kept as bit masks (8 words of 64 per block and
+  // component, bit l = local index l), so that a layer visits only its frontier: the
+  // active invalid faces with a valid face neighbour, found by shifting the masks (one
+  // word is an x slab, bit = y * 8 + z). The values are those of visiting every active
+  // voxel (the same sums in the same order, read against the previous layer's flags);
+  // visiting every voxel was 6.7% of the dam break's CPU (perf, 105k particles, 5 layers).
   const std::size_t nb = topo.num_blocks();
-  FaceFlags old;
+  const std::size_t nw = nb * 8;
+  std::array<std::vector<uint64_t>, 3> mask, next;
+  for (std::size_t ax = 0; ax < 3; ++ax) {
+    DECANT_CHECK(valid[ax].size() == nb * kBlockVoxels && u[ax].size() == nb * kBlockVoxels,
+                 "extrapolate_velocity: expected ", nb * kBlockVoxels, " faces, got ", u[ax].size(), " velocities and ",
+                 valid[ax].size(), " flags");
+    mask[ax].assign(nw, 0);
+  }
+  for_range(nw, 256, threaded, [&](std::size_t w0, std::size_t w1) {
+    for (std::size_t ax = 0; ax < 3; ++ax)
+      for (std::size_t w = w0; w < w1; ++w) {
+        uint64_t word = 0;
+        const uint8_t* f = &valid[ax][w * 64];
+        for (int j = 0; j < 64; ++j) word |= static_cast<uint64_t>(f[j] != 0) << j;
+        mask[ax][w] = word;
+      }
+  });
+  constexpr uint64_t kZ0 = 0x0101010101010101ull, kZ7 = 0x8080808080808080ull;
   for (int layer = 0; layer < layers; ++layer) {
-    old = valid;
+    next = mask;
     for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
       for (std::size_t k = a; k < b; ++k) {
         int side[3][2];
@@ -407,52 +432,63 @@ void extrapolate_velocity(const SparseTopology& topo, FaceArrays& u, FaceFlags& 
             d[axis] = s ? 1 : -1;
             side[axis][s] = topo.neighbour(k, d[0], d[1], d[2]);
           }
-        for (int wd = 0; wd < 8; ++wd) {
-          uint64_t word = topo.active_word(k, wd);
-          while (word) {
-            const int l = wd * 64 + std::countr_zero(word);
-            word &= word - 1;
-            const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
-            if (old[0][id] && old[1][id] && old[2][id]) continue;
-            const Int3 c = local_coord(l);
-            const int cc[3] = {c.x, c.y, c.z};
-            constexpr long stride[3] = {64, 8, 1};
-            long nbr[6];
-            for (int axis = 0; axis < 3; ++axis) {
-              const long i = static_cast<long>(id);
-              if (cc[axis] > 0) {
-                nbr[2 * axis] = i - stride[axis];
-              } else {
-                const int s = side[axis][0];
-                nbr[2 * axis] = s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + l + 7 * stride[axis];
-              }
-              if (cc[axis] < kBlockDim - 1) {
-                nbr[2 * axis + 1] = i + stride[axis];
-              } else {
-                const int s = side[axis][1];
-                nbr[2 * axis + 1] = s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + l - 7 * stride[axis];
-              }
-            }
-            for (std::size_t ax = 0; ax < 3; ++ax) {
-              if (old[ax][id]) continue;
-              double sum = 0;
-              int m = 0;
-              for (int d = 0; d < 6; ++d) {
-                const long j = nbr[d];
-                if (j >= 0 && old[ax][static_cast<std::size_t>(j)]) {
-                  sum += u[ax][static_cast<std::size_t>(j)];
-                  ++m;
+        for (std::size_t ax = 0; ax < 3; ++ax) {
+          const uint64_t* m = &mask[ax][k * 8];
+          auto words = [&](int s) -> const uint64_t* { return s < 0 ? nullptr : &mask[ax][static_cast<std::size_t>(s) * 8]; };
+          const uint64_t *xm = words(side[0][0]), *xp = words(side[0][1]), *ym = words(side[1][0]),
+                         *yp = words(side[1][1]), *zm = words(side[2][0]), *zp = words(side[2][1]);
+          for (int wd = 0; wd < 8; ++wd) {
+            uint64_t near = (m[wd] << 1 & ~kZ0) | (m[wd] >> 1 & ~kZ7) | (m[wd] << 8) | (m[wd] >> 8);
+            if (zm) near |= zm[wd] >> 7 & kZ0;
+            if (zp) near |= zp[wd] << 7 & kZ7;
+            if (ym) near |= ym[wd] >> 56;
+            if (yp) near |= yp[wd] << 56;
+            near |= wd > 0 ? m[wd - 1] : (xm ? xm[7] : 0);
+            near |= wd < 7 ? m[wd + 1] : (xp ? xp[0] : 0);
+            uint64_t cand = near & topo.active_word(k, wd) & ~m[wd];
+            while (cand) {
+              const int l = wd * 64 + std::countr_zero(cand);
+              cand &= cand - 1;
+              const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
+              const Int3 c = local_coord(l);
+              const int cc[3] = {c.x, c.y, c.z};
+              constexpr long stride[3] = {64, 8, 1};
+              long nbr[6];
+              for (int axis = 0; axis < 3; ++axis) {
+                const long i = static_cast<long>(id);
+                if (cc[axis] > 0) {
+                  nbr[2 * axis] = i - stride[axis];
+                } else {
+                  const int s = side[axis][0];
+                  nbr[2 * axis] = s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + l + 7 * stride[axis];
+                }
+                if (cc[axis] < kBlockDim - 1) {
+                  nbr[2 * axis + 1] = i + stride[axis];
+                } else {
+                  const int s = side[axis][1];
+                  nbr[2 * axis + 1] = s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + l - 7 * stride[axis];
                 }
               }
-              if (m > 0) {
-                u[ax][id] = static_cast<float>(sum / m);
+              double sum = 0;
+              int cnt = 0;
+              for (int d = 0; d < 6; ++d) {
+                const long j = nbr[d];
+                if (j >= 0 && (mask[ax][static_cast<std::size_t>(j) >> 6] >> (j & 63) & 1u)) {
+                  sum += u[ax][static_cast<std::size_t>(j)];
+                  ++cnt;
+                }
+              }
+              if (cnt > 0) {
+                u[ax][id] = static_cast<float>(sum / cnt);
                 valid[ax][id] = 1;
+                next[ax][id >> 6] |= uint64_t{1} << (id & 63);
               }
             }
           }
         }
       }
     });
+    std::swap(mask, next);
   }
 }
 

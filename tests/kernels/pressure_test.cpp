@@ -158,3 +158,69 @@ TEST(Extrapolate, ConstantSpreadsLayerByLayer) {
   EXPECT_EQ(u[0][static_cast<std::size_t>(topo.cell_index({1, 1, 0}, -1))], 2.5f);
   EXPECT_EQ(valid[0][static_cast<std::size_t>(topo.cell_index({3, 0, 0}, -1))], 0);  // 3 faces away: not reached
 }
+
+// The frontier extrapolation (bit masks, only faces next to a valid one are visited)
+// against the definition, visiting every active face each layer: an invalid face with m
+// valid 6-neighbours (previous layer's flags) takes their mean, summed in double in the
+// order -x, +x, -y, +y, -z, +z. Bitwise, on random flags over blocks that touch across
+// every side (cells from -9 to 20: several blocks per axis, negative coordinates).
+TEST(Extrapolate, FrontierEqualsVisitingEveryFace) {
+  SparseTopology topo;
+  std::mt19937 rng(21);
+  std::uniform_int_distribution<int> cd(-9, 20);
+  std::vector<Int3> cells;
+  for (int i = 0; i < 400; ++i) cells.push_back({cd(rng), cd(rng), cd(rng)});
+  topo.rebuild(cells, 2);
+  std::uniform_real_distribution<float> val(-1.0f, 1.0f);
+  FaceArrays u;
+  FaceFlags valid;
+  for (std::size_t a = 0; a < 3; ++a) {
+    u[a].resize(topo.num_cells());
+    valid[a].resize(topo.num_cells());
+    for (std::size_t i = 0; i < topo.num_cells(); ++i) {
+      u[a][i] = val(rng);
+      valid[a][i] = topo.active(i) && rng() % 7 == 0 ? 1 : 0;
+    }
+  }
+  FaceArrays ru = u;
+  FaceFlags rv = valid;
+  const int layers = 3;
+  for (int layer = 0; layer < layers; ++layer) {
+    const FaceFlags old = rv;
+    for (std::size_t b = 0; b < topo.num_blocks(); ++b)
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t id = b * kBlockVoxels + static_cast<std::size_t>(l);
+        if (!topo.active(id)) continue;
+        const Int3 o = topo.origin(b), c = local_coord(l);
+        const Int3 g{o.x + c.x, o.y + c.y, o.z + c.z};
+        for (std::size_t a = 0; a < 3; ++a) {
+          if (old[a][id]) continue;
+          double sum = 0;
+          int m = 0;
+          for (int d = 0; d < 6; ++d) {
+            Int3 n = g;
+            const int s = d % 2 ? 1 : -1;
+            (d / 2 == 0 ? n.x : d / 2 == 1 ? n.y : n.z) += s;
+            const long j = topo.cell_index(n, -1);
+            if (j >= 0 && old[a][static_cast<std::size_t>(j)]) {
+              sum += ru[a][static_cast<std::size_t>(j)];
+              ++m;
+            }
+          }
+          if (m > 0) {
+            ru[a][id] = static_cast<float>(sum / m);
+            rv[a][id] = 1;
+          }
+        }
+      }
+  }
+  extrapolate_velocity(topo, u, valid, layers);
+  std::size_t filled = 0;
+  for (std::size_t a = 0; a < 3; ++a)
+    for (std::size_t i = 0; i < topo.num_cells(); ++i) {
+      ASSERT_EQ(valid[a][i], rv[a][i]) << "component " << a << " face " << i;
+      ASSERT_EQ(u[a][i], ru[a][i]) << "component " << a << " face " << i;
+      filled += rv[a][i];
+    }
+  EXPECT_GT(filled, topo.active_voxels());  // the layers reached well beyond the seeds
+}
