@@ -18,20 +18,14 @@ namespace decant::kernels {
 
 
 std::size_t PressureWorkspace::memory_bytes() const {
-  std::size_t s = row_of_cell.capacity() * 4;
-  for (const Level& l : levels)
-    s += (l.diag.capacity() + l.off.capacity() + l.x.capacity() + l.b.capacity() + l.r.capacity()) * 8 +
-         (l.nbr.capacity() + l.red.capacity() + l.black.capacity() + l.parent.capacity() +
-          l.child_start.capacity() + l.children.capacity()) * 4 +
-         l.coord.capacity() * sizeof(Int3) + l.color.capacity();
-  return s;
+  return (diag.capacity() + off.capacity() + rhs.capacity() + x.capacity() + r.capacity() + z.capacity() +
+          p.capacity() + Ap.capacity() + row_cell.capacity()) * 8 +
+         (nbr.capacity() + row_of_cell.capacity()) * 4 + multigrid.memory_bytes();
 }
 
 namespace {
 
-using Level = PressureWorkspace::Level;
 constexpr std::size_t kChunk = 4096;
-
 
 // Sum of f(i) over [0, n): fixed chunks summed in order, so the same for any thread count.
 template <class F>
@@ -67,158 +61,18 @@ double ghost(double q_liquid, double phi_liquid, double phi_air, double theta_mi
   return q_liquid * (theta - 1.0) / theta;
 }
 
-void matvec(const Level& L, const std::vector<double>& x, std::vector<double>& y, bool threaded) {
-  for_range(L.n, 2048, threaded, [&](std::size_t a, std::size_t b) {
+// y = A x with the double matrix (CG's products; the multigrid holds a float copy).
+void matvec(const PressureWorkspace& A, const std::vector<double>& x, std::vector<double>& y, bool threaded) {
+  for_range(A.n, 2048, threaded, [&](std::size_t a, std::size_t b) {
     for (std::size_t i = a; i < b; ++i) {
-      double s = L.diag[i] * x[i];
+      double s = A.diag[i] * x[i];
       for (int d = 0; d < 6; ++d) {
-        const int32_t j = L.nbr[6 * i + static_cast<std::size_t>(d)];
-        if (j >= 0) s += L.off[6 * i + static_cast<std::size_t>(d)] * x[static_cast<std::size_t>(j)];
+        const int32_t j = A.nbr[6 * i + static_cast<std::size_t>(d)];
+        if (j >= 0) s += A.off[6 * i + static_cast<std::size_t>(d)] * x[static_cast<std::size_t>(j)];
       }
       y[i] = s;
     }
   });
-}
-
-void sweep(Level& L, const std::vector<int32_t>& rows, bool threaded) {
-  for_range(rows.size(), 2048, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t k = a; k < b; ++k) {
-      const std::size_t i = static_cast<std::size_t>(rows[k]);
-      double s = L.b[i];
-      for (int d = 0; d < 6; ++d) {
-        const int32_t j = L.nbr[6 * i + static_cast<std::size_t>(d)];
-        if (j >= 0) s -= L.off[6 * i + static_cast<std::size_t>(d)] * L.x[static_cast<std::size_t>(j)];
-      }
-      L.x[i] = s / L.diag[i];
-    }
-  });
-}
-
-void finish_level(Level& L) {
-  L.color.resize(L.n);
-  L.red.clear();
-  L.black.clear();
-  for (std::size_t i = 0; i < L.n; ++i) {
-    const Int3 c = L.coord[i];
-    L.color[i] = static_cast<uint8_t>((c.x + c.y + c.z) & 1);
-    (L.color[i] ? L.black : L.red).push_back(static_cast<int32_t>(i));
-  }
-  L.x.assign(L.n, 0.0);
-  L.b.assign(L.n, 0.0);
-  L.r.assign(L.n, 0.0);
-}
-
-uint64_t pack(Int3 c) {
-  constexpr uint64_t m = (1u << 21) - 1, o = 1u << 20;
-  return ((static_cast<uint64_t>(c.x + static_cast<int>(o)) & m) << 42) |
-         ((static_cast<uint64_t>(c.y + static_cast<int>(o)) & m) << 21) |
-         (static_cast<uint64_t>(c.z + static_cast<int>(o)) & m);
-}
-
-// Builds level `fine + 1` by aggregating 2x2x2 cells (piecewise-constant prolongation,
-// Galerkin coarse operator P^T A P, which keeps the 7-point shape). False if not worth it.
-bool coarsen(std::vector<Level>& levels, std::size_t fine, bool threaded) {
-  Level& F = levels[fine];
-  std::vector<uint64_t> keys(F.n);
-  for (std::size_t i = 0; i < F.n; ++i) keys[i] = pack({F.coord[i].x >> 1, F.coord[i].y >> 1, F.coord[i].z >> 1});
-  std::vector<uint64_t> uniq = keys;
-  tbb::parallel_sort(uniq.begin(), uniq.end());
-  uniq.erase(std::unique(uniq.begin(), uniq.end()), uniq.end());
-  if (uniq.size() < 16 || uniq.size() * 10 > F.n * 9) return false;
-  if (levels.size() <= fine + 1) levels.emplace_back();
-  Level& C = levels[fine + 1];
-  Level& Fr = levels[fine];  // emplace_back may have moved F
-  C.n = uniq.size();
-  Fr.parent.resize(Fr.n);
-  for_range(Fr.n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i)
-      Fr.parent[i] = static_cast<int32_t>(std::lower_bound(uniq.begin(), uniq.end(), keys[i]) - uniq.begin());
-  });
-  // Children lists (stable counting sort by parent).
-  C.child_start.assign(C.n + 1, 0);
-  for (std::size_t i = 0; i < Fr.n; ++i) ++C.child_start[static_cast<std::size_t>(Fr.parent[i]) + 1];
-  for (std::size_t I = 0; I < C.n; ++I) C.child_start[I + 1] += C.child_start[I];
-  C.children.resize(Fr.n);
-  {
-    std::vector<int32_t> cur(C.child_start.begin(), C.child_start.end() - 1);
-    for (std::size_t i = 0; i < Fr.n; ++i) C.children[static_cast<std::size_t>(cur[static_cast<std::size_t>(Fr.parent[i])]++)] = static_cast<int32_t>(i);
-  }
-  C.diag.assign(C.n, 0.0);
-  C.off.assign(6 * C.n, 0.0);
-  C.nbr.assign(6 * C.n, -1);
-  C.coord.resize(C.n);
-  for_range(C.n, 1024, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t I = a; I < b; ++I) {
-      const int32_t c0 = C.child_start[I];
-      const Int3 fc = Fr.coord[static_cast<std::size_t>(C.children[static_cast<std::size_t>(c0)])];
-      C.coord[I] = {fc.x >> 1, fc.y >> 1, fc.z >> 1};
-      for (int32_t k = c0; k < C.child_start[I + 1]; ++k) {
-        const std::size_t i = static_cast<std::size_t>(C.children[static_cast<std::size_t>(k)]);
-        C.diag[I] += Fr.diag[i];
-        for (int d = 0; d < 6; ++d) {
-          const int32_t j = Fr.nbr[6 * i + static_cast<std::size_t>(d)];
-          if (j < 0) continue;
-          const int32_t J = Fr.parent[static_cast<std::size_t>(j)];
-          const double v = Fr.off[6 * i + static_cast<std::size_t>(d)];
-          if (static_cast<std::size_t>(J) == I) {
-            C.diag[I] += v;
-          } else {
-            C.off[6 * I + static_cast<std::size_t>(d)] += v;
-            C.nbr[6 * I + static_cast<std::size_t>(d)] = J;
-          }
-        }
-      }
-      if (C.diag[I] <= 0) C.diag[I] = 1.0;  // a floating aggregate: keep the smoother finite
-    }
-  });
-  finish_level(C);
-  return true;
-}
-
-void vcycle(std::vector<Level>& levels, std::size_t l, std::size_t nlev, double scale, bool threaded_in) {
-  Level& L = levels[l];
-  // Coarse levels are small: task overhead exceeds their work, so they run serially (the
-  // result is the same either way: red-black sweeps and fixed-order sums).
-  const bool threaded = threaded_in && L.n >= 16384;
-  std::fill(L.x.begin(), L.x.end(), 0.0);
-  if (l + 1 == nlev) {
-    for (int k = 0; k < 8; ++k) {
-      sweep(L, L.red, threaded);
-      sweep(L, L.black, threaded);
-    }
-    for (int k = 0; k < 8; ++k) {
-      sweep(L, L.black, threaded);
-      sweep(L, L.red, threaded);
-    }
-    return;
-  }
-  for (int k = 0; k < 2; ++k) {
-    sweep(L, L.red, threaded);
-    sweep(L, L.black, threaded);
-  }
-  matvec(L, L.x, L.r, threaded);
-  for_range(L.n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i) L.r[i] = L.b[i] - L.r[i];
-  });
-  Level& C = levels[l + 1];
-  for_range(C.n, 2048, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t I = a; I < b; ++I) {
-      double s = 0;
-      for (int32_t k = C.child_start[I]; k < C.child_start[I + 1]; ++k)
-        s += L.r[static_cast<std::size_t>(C.children[static_cast<std::size_t>(k)])];
-      C.b[I] = s;
-    }
-  });
-  vcycle(levels, l + 1, nlev, scale, threaded_in);
-  Level& L2 = levels[l];
-  const Level& C2 = levels[l + 1];
-  for_range(L2.n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i) L2.x[i] += scale * C2.x[static_cast<std::size_t>(L2.parent[i])];
-  });
-  for (int k = 0; k < 2; ++k) {
-    sweep(L2, L2.black, threaded);
-    sweep(L2, L2.red, threaded);
-  }
 }
 
 }  // namespace
@@ -243,15 +97,21 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
   for (std::size_t k = 0; k < nb; ++k) count[k + 1] += count[k];
   const std::size_t n = count[nb];
   ws.row_of_cell.assign(nc, -1);
-  if (ws.levels.empty()) ws.levels.emplace_back();
-  Level& A = ws.levels[0];
+  PressureWorkspace& A = ws;
   A.n = n;
-  A.coord.resize(n);
   A.diag.assign(n, 0.0);
   A.off.assign(6 * n, 0.0);
   A.nbr.assign(6 * n, -1);
-  std::vector<double> rhs(n, 0.0);
-  std::vector<int64_t> row_cell(n);
+  ws.rhs.assign(n, 0.0);
+  ws.row_cell.resize(n);
+  std::vector<double>& rhs = ws.rhs;
+  std::vector<int64_t>& row_cell = ws.row_cell;
+  const bool use_mg = opt.preconditioner == Preconditioner::kMultigrid && n > 0;
+  StencilMultigrid::Level* M = nullptr;
+  if (use_mg) {
+    M = &ws.multigrid.fine();
+    M->resize(n);
+  }
   for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
     for (std::size_t k = a; k < b; ++k) {
       uint32_t r = count[k];
@@ -261,7 +121,7 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
         if (phi[id] < 0) {
           ws.row_of_cell[id] = static_cast<int32_t>(r);
           const Int3 c = local_coord(l);
-          A.coord[r] = {o.x + c.x, o.y + c.y, o.z + c.z};
+          if (M) M->coord[r] = {o.x + c.x, o.y + c.y, o.z + c.z};
           row_cell[r] = static_cast<int64_t>(id);
           ++r;
         }
@@ -302,39 +162,51 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
       }
       A.diag[r] = diag;
       rhs_out[r] = rhs;
+      if (M) {
+        M->diag[r] = static_cast<float>(diag);
+        for (std::size_t d = 0; d < 6; ++d) {
+          M->off[6 * r + d] = static_cast<float>(A.off[6 * r + d]);
+          M->nbr[6 * r + d] = A.nbr[6 * r + d];
+        }
+      }
     }
   });
-  finish_level(A);
   PressureResult res;
   res.unknowns = n;
   // Hierarchy.
-  std::size_t nlev = 1;
-  if (opt.preconditioner == Preconditioner::kMultigrid && n > 0) {
-    while (nlev < 16 && coarsen(ws.levels, nlev - 1, threaded)) ++nlev;
+  res.levels = 1;
+  if (use_mg) {
+    StencilMultigrid::Options mo;
+    mo.max_levels = 16;
+    mo.coarse_scale = opt.coarse_scale;
+    ws.multigrid.set_options(mo);
+    ws.multigrid.build(threaded);
+    res.levels = ws.multigrid.levels();
   }
-  res.levels = static_cast<int>(nlev);
-  Level& F = ws.levels[0];
-  std::vector<double> x(n, 0.0), r = rhs, z(n), p(n), Ap(n);
+  ws.x.assign(n, 0.0);
+  ws.r = rhs;
+  ws.z.resize(n);
+  ws.p.resize(n);
+  ws.Ap.resize(n);
+  std::vector<double>&x = ws.x, &r = ws.r, &z = ws.z, &p = ws.p, &Ap = ws.Ap;
   const double bnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return rhs[i] * rhs[i]; }));
   auto precondition = [&](const std::vector<double>& in, std::vector<double>& out) {
-    if (opt.preconditioner == Preconditioner::kJacobi) {
+    if (!use_mg) {
       for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-        for (std::size_t i = a; i < b; ++i) out[i] = in[i] / F.diag[i];
+        for (std::size_t i = a; i < b; ++i) out[i] = in[i] / A.diag[i];
       });
       return;
     }
-    F.b = in;
-    vcycle(ws.levels, 0, nlev, opt.coarse_scale, threaded);
-    out = ws.levels[0].x;
+    ws.multigrid.vcycle(in, out, threaded);
   };
   if (bnorm > 0) {
     precondition(r, z);
-    p = z;
+    std::copy(z.begin(), z.end(), p.begin());
     double rz = det_sum(n, threaded, [&](std::size_t i) { return r[i] * z[i]; });
     double rnorm = bnorm;
     int it = 0;
     while (it < opt.max_iterations) {
-      matvec(ws.levels[0], p, Ap, threaded);
+      matvec(A, p, Ap, threaded);
       const double pAp = det_sum(n, threaded, [&](std::size_t i) { return p[i] * Ap[i]; });
       if (!(pAp > 0)) break;
       const double alpha = rz / pAp;

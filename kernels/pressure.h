@@ -3,7 +3,8 @@
 // (face fractions weight the fluxes, the solid's velocity enters through the closed part
 // of each face) with a ghost-fluid free surface (Gibou et al. 2002; Enright et al. 2003)
 // from the liquid level set, solved by conjugate gradients preconditioned with an
-// aggregation multigrid V-cycle (parallel red-black Gauss-Seidel smoothing).
+// aggregation multigrid V-cycle (kernels/stencil_multigrid.h: parallel red-black
+// Gauss-Seidel smoothing, float levels).
 //
 // Unknowns are the cells with phi < 0. The solved quantity is q = p dt / (rho h) (a
 // velocity), so that for the face between cells L (lower) and U (upper) along an axis
@@ -22,6 +23,7 @@
 #include <vector>
 
 #include "kernels/sparse_grid.h"
+#include "kernels/stencil_multigrid.h"
 #include "kernels/transfer.h"
 
 namespace decant::kernels {
@@ -47,22 +49,15 @@ using FaceFlags = std::array<std::vector<uint8_t>, 3>;
 
 // Reusable buffers (allocated on first use, kept between steps).
 struct PressureWorkspace {
-  struct Level {
-    std::size_t n = 0;
-    std::vector<double> diag, off;  // off: 6 per row (-x,+x,-y,+y,-z,+z)
-    std::vector<int32_t> nbr;       // 6 per row, -1: none
-    std::vector<Int3> coord;
-    std::vector<uint8_t> color;
-    std::vector<int32_t> red, black;
-    std::vector<int32_t> parent;                   // row of the next coarser level
-    std::vector<int32_t> child_start, children;    // rows of the next finer level
-    std::vector<double> x, b, r;
-  };
-  std::vector<Level> levels;        // levels[0]: the pressure matrix; then coarser ones
-  std::vector<int32_t> row_of_cell;  // cell -> row of levels[0], -1 outside the liquid
+  std::size_t n = 0;                 // unknowns (liquid cells)
+  std::vector<double> diag, off;     // the matrix, double (CG's products); off: 6 per row
+  std::vector<int32_t> nbr;          // 6 per row (-x,+x,-y,+y,-z,+z), -1: none
+  std::vector<int32_t> row_of_cell;  // cell -> row, -1 outside the liquid
+  std::vector<int64_t> row_cell;     // row -> cell
+  std::vector<double> rhs, x, r, z, p, Ap;
+  StencilMultigrid multigrid;        // the preconditioner: a float copy of the matrix and its coarse levels
   std::size_t memory_bytes() const;
 };
-
 // Projects u (in place) to be divergence-free on the liquid cells. Writes q for every
 // cell (0 outside the liquid) into `pressure` and marks in `valid` the faces whose
 // velocity the projection determined (fraction > 0, next to a liquid cell).

@@ -27,12 +27,12 @@ uint64_t pack(uint8_t group, Int3 c) {
 void residual(Level& L, bool threaded) {
   for_range(L.n, 2048, threaded, [&](std::size_t a, std::size_t b) {
     for (std::size_t i = a; i < b; ++i) {
-      double s = L.b[i] - L.diag[i] * L.x[i];
+      double s = static_cast<double>(L.b[i]) - static_cast<double>(L.diag[i]) * L.x[i];
       for (std::size_t d = 0; d < 6; ++d) {
         const int32_t j = L.nbr[6 * i + d];
-        if (j >= 0) s -= L.off[6 * i + d] * L.x[static_cast<std::size_t>(j)];
+        if (j >= 0) s -= static_cast<double>(L.off[6 * i + d]) * L.x[static_cast<std::size_t>(j)];
       }
-      L.r[i] = s;
+      L.r[i] = static_cast<float>(s);
     }
   });
 }
@@ -45,9 +45,9 @@ void sweep(Level& L, const std::vector<int32_t>& rows, bool threaded) {
       double s = L.b[i];
       for (std::size_t d = 0; d < 6; ++d) {
         const int32_t j = L.nbr[6 * i + d];
-        if (j >= 0) s -= L.off[6 * i + d] * L.x[static_cast<std::size_t>(j)];
+        if (j >= 0) s -= static_cast<double>(L.off[6 * i + d]) * L.x[static_cast<std::size_t>(j)];
       }
-      L.x[i] = s / L.diag[i];
+      L.x[i] = static_cast<float>(s / L.diag[i]);
     }
   });
 }
@@ -59,17 +59,17 @@ void finish_level(Level& L) {
     const Int3 c = L.coord[i];
     ((c.x + c.y + c.z) & 1 ? L.black : L.red).push_back(static_cast<int32_t>(i));
   }
-  L.x.assign(L.n, 0.0);
-  L.b.assign(L.n, 0.0);
-  L.r.assign(L.n, 0.0);
+  L.x.assign(L.n, 0.0f);
+  L.b.assign(L.n, 0.0f);
+  L.r.assign(L.n, 0.0f);
 }
 
 }  // namespace
 
 void StencilMultigrid::Level::resize(std::size_t rows) {
   n = rows;
-  diag.assign(n, 0.0);
-  off.assign(6 * n, 0.0);
+  diag.assign(n, 0.0f);
+  off.assign(6 * n, 0.0f);
   nbr.assign(6 * n, -1);
   coord.resize(n);
   group.assign(n, 0);
@@ -83,7 +83,7 @@ StencilMultigrid::Level& StencilMultigrid::fine() {
 std::size_t StencilMultigrid::memory_bytes() const {
   std::size_t s = 0;
   for (const Level& l : levels_)
-    s += (l.diag.capacity() + l.off.capacity() + l.x.capacity() + l.b.capacity() + l.r.capacity()) * 8 +
+    s += (l.diag.capacity() + l.off.capacity() + l.x.capacity() + l.b.capacity() + l.r.capacity()) * 4 +
          (l.nbr.capacity() + l.red.capacity() + l.black.capacity() + l.parent.capacity() + l.child_start.capacity() +
           l.children.capacity()) * 4 +
          l.coord.capacity() * sizeof(Int3) + l.group.capacity();
@@ -136,8 +136,8 @@ bool StencilMultigrid::coarsen(std::size_t fine, bool threaded) {
     for (std::size_t i = 0; i < nf; ++i)
       C.children[static_cast<std::size_t>(cur[static_cast<std::size_t>(F.parent[i])]++)] = static_cast<int32_t>(i);
   }
-  C.diag.assign(C.n, 0.0);
-  C.off.assign(6 * C.n, 0.0);
+  C.diag.assign(C.n, 0.0f);
+  C.off.assign(6 * C.n, 0.0f);
   C.nbr.assign(6 * C.n, -1);
   C.coord.resize(C.n);
   C.group.resize(C.n);
@@ -148,23 +148,28 @@ bool StencilMultigrid::coarsen(std::size_t fine, bool threaded) {
       const Int3 fc = F.coord[first];
       C.coord[I] = {fc.x >> 1, fc.y >> 1, fc.z >> 1};
       C.group[I] = F.group[first];
+      // Sums in double (the diagonal of an aggregate is a difference of its children's
+      // diagonals and inner couplings), rounded to float once.
+      double diag = 0, off[6] = {0, 0, 0, 0, 0, 0};
       for (int32_t k = c0; k < C.child_start[I + 1]; ++k) {
         const std::size_t i = static_cast<std::size_t>(C.children[static_cast<std::size_t>(k)]);
-        C.diag[I] += F.diag[i];
+        diag += F.diag[i];
         for (std::size_t d = 0; d < 6; ++d) {
           const int32_t j = F.nbr[6 * i + d];
           if (j < 0) continue;
           const int32_t J = F.parent[static_cast<std::size_t>(j)];
           const double v = F.off[6 * i + d];
           if (static_cast<std::size_t>(J) == I) {
-            C.diag[I] += v;
+            diag += v;
           } else {
-            C.off[6 * I + d] += v;
+            off[d] += v;
             C.nbr[6 * I + d] = J;
           }
         }
       }
-      if (!(C.diag[I] > 0)) C.diag[I] = 1.0;  // cannot happen for SPD A; keeps the smoother finite
+      for (std::size_t d = 0; d < 6; ++d) C.off[6 * I + d] = static_cast<float>(off[d]);
+      C.diag[I] = static_cast<float>(diag);
+      if (!(C.diag[I] > 0)) C.diag[I] = 1.0f;  // cannot happen for SPD A; keeps the smoother finite
     }
   });
   finish_level(C);
@@ -203,7 +208,7 @@ void StencilMultigrid::cycle(std::size_t l, bool threaded_in) {
   cycle(l + 1, threaded_in);
   Level& L2 = levels_[l];
   const Level& C2 = levels_[l + 1];
-  const double scale = opt_.coarse_scale;
+  const float scale = static_cast<float>(opt_.coarse_scale);
   for_range(L2.n, 4096, threaded, [&](std::size_t a, std::size_t b) {
     for (std::size_t i = a; i < b; ++i) L2.x[i] += scale * C2.x[static_cast<std::size_t>(L2.parent[i])];
   });
@@ -217,10 +222,14 @@ void StencilMultigrid::vcycle(const std::vector<double>& in, std::vector<double>
   Level& F = fine();
   DECANT_CHECK(nlev_ > 0 && in.size() == F.n, "StencilMultigrid::vcycle: expected ", F.n,
                " values after build(), got ", in.size());
-  std::copy(in.begin(), in.end(), F.b.begin());
+  for_range(F.n, 8192, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t i = a; i < b; ++i) F.b[i] = static_cast<float>(in[i]);
+  });
   cycle(0, threaded);
   out.resize(F.n);
-  std::copy(F.x.begin(), F.x.end(), out.begin());
+  for_range(F.n, 8192, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t i = a; i < b; ++i) out[i] = F.x[i];
+  });
 }
 
 }  // namespace decant::kernels

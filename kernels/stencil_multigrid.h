@@ -11,10 +11,20 @@
 // remedy for the energy that piecewise-constant aggregation loses. Smoothing is red-black
 // Gauss-Seidel, forward before the coarse correction and backward after it, so the
 // V-cycle is a symmetric operator (required by CG). The same scheme as the pressure
-// multigrid (kernels/pressure.cpp), kept separate so that each solver can be tuned alone.
+// multigrid before it was folded into this one.
 //
 // Determinism: colours read only the other colour, sums run in a fixed order, the
 // hierarchy comes from sorted keys: the result does not depend on the thread count.
+//
+// Precision: the levels store float (matrix, iterate, right-hand side, residual); sums are
+// taken in double (the Galerkin products of build() too) and rounded once. This is a
+// preconditioner: CG needs only an SPD approximation of A^-1, and float rounding (1e-7
+// relative) perturbs the V-cycle far less than the V-cycle's own error (each cycle
+// reduces the error by a factor of ~0.1-0.3), while the solvers keep their matrices,
+// residuals and tolerances in double. Halving the bytes per row was measured on the
+// pressure solve of the dam break (see kernels/pressure.h).
+//
+// Used by the pressure solve (kernels/pressure.h, one group) and the viscosity solve.
 //
 // @code
 //   kernels::StencilMultigrid mg;
@@ -37,14 +47,14 @@ class StencilMultigrid {
  public:
   struct Level {
     std::size_t n = 0;
-    std::vector<double> diag, off;  // off: 6 per row, directions -x, +x, -y, +y, -z, +z
+    std::vector<float> diag, off;   // off: 6 per row, directions -x, +x, -y, +y, -z, +z
     std::vector<int32_t> nbr;       // 6 per row: the row in that direction, -1 none
     std::vector<Int3> coord;        // grid coordinates of each row (same-direction rows 1 apart)
     std::vector<uint8_t> group;     // rows of different groups never share an aggregate
     std::vector<int32_t> red, black;             // rows by colour (x + y + z) & 1
     std::vector<int32_t> parent;                 // row of the next coarser level
     std::vector<int32_t> child_start, children;  // rows of the next finer level
-    std::vector<double> x, b, r;
+    std::vector<float> x, b, r;
     // Sizes the row arrays for n rows (off = 0, nbr = -1).
     void resize(std::size_t rows);
   };
@@ -61,6 +71,7 @@ class StencilMultigrid {
 
   StencilMultigrid() = default;
   explicit StencilMultigrid(const Options& options) : opt_(options) {}
+  void set_options(const Options& options) { opt_ = options; }
 
   // The finest level (the matrix to precondition): fill it, then call build().
   Level& fine();
