@@ -103,94 +103,6 @@ struct Halo {
 
 }  // namespace
 
-void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins& bins,
-                       FaceArrays& u, FaceArrays& weight, bool threaded) {
-  const std::size_t nc = topo.num_cells();
-  for (int a = 0; a < 3; ++a) {
-    u[a].resize(nc);
-    weight[a].resize(nc);
-  }
-  const double inv = 1.0 / h;
-  for_range(topo.num_blocks(), 2, threaded, [&](std::size_t b0, std::size_t b1) {
-    std::vector<float> num(3 * kBlockVoxels), den(3 * kBlockVoxels);
-    auto halo = std::make_unique<Halo>();
-    for (std::size_t b = b0; b < b1; ++b) {
-      std::fill(num.begin(), num.end(), 0.0f);
-      std::fill(den.begin(), den.end(), 0.0f);
-      halo->load(topo, bins, b);
-      const Int3 o = topo.origin(b);
-      const double org[3] = {static_cast<double>(o.x), static_cast<double>(o.y), static_cast<double>(o.z)};
-      for (int k = 0; k < 1000; ++k) {
-        for (uint32_t s = halo->begin[k]; s < halo->end[k]; ++s) {
-          const float* p = &bins.sorted_pos[3 * s];
-          const float* v = &bins.sorted_vel[3 * s];
-          // Block-local voxel coordinates for both staggerings (see PointCoords below):
-          // integer along the component's axis, half-integer across it.
-          int bi[3], bh[3];
-          float fi[3], fh[3];
-          for (int ax = 0; ax < 3; ++ax) {
-            const double g = p[ax] * inv - org[ax];
-            const double fl = std::floor(g), flh = std::floor(g - 0.5);
-            bi[ax] = static_cast<int>(fl);
-            fi[ax] = static_cast<float>(g - fl);
-            bh[ax] = static_cast<int>(flh);
-            fh[ax] = static_cast<float>(g - 0.5 - flh);
-          }
-          for (int a = 0; a < 3; ++a) {
-            int base[3];
-            float f[3];
-            bool any = true, inner = true;
-            for (int ax = 0; ax < 3; ++ax) {
-              base[ax] = ax == a ? bi[ax] : bh[ax];
-              f[ax] = ax == a ? fi[ax] : fh[ax];
-              any = any && base[ax] >= -1 && base[ax] <= kBlockDim - 1;
-              inner = inner && base[ax] >= 0 && base[ax] <= kBlockDim - 2;
-            }
-            if (!any) continue;
-            const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
-            float* na = &num[static_cast<std::size_t>(a) * kBlockVoxels];
-            float* da = &den[static_cast<std::size_t>(a) * kBlockVoxels];
-            const float va = v[a];
-            if (inner) {  // all 8 corners in this block (most particles of its own cells)
-              const int l0 = local_index(base[0], base[1], base[2]);
-              for (int c = 0; c < 8; ++c) {
-                const int l = l0 + ((c >> 2) << 6) + (((c >> 1) & 1) << 3) + (c & 1);
-                const float w = wx[c >> 2] * wy[(c >> 1) & 1] * wz[c & 1];
-                na[l] += w * va;
-                da[l] += w;
-              }
-              continue;
-            }
-            for (int dx = 0; dx < 2; ++dx) {
-              const int ix = base[0] + dx;
-              if (ix < 0 || ix >= kBlockDim) continue;
-              for (int dy = 0; dy < 2; ++dy) {
-                const int iy = base[1] + dy;
-                if (iy < 0 || iy >= kBlockDim) continue;
-                const float wxy = wx[dx] * wy[dy];
-                for (int dz = 0; dz < 2; ++dz) {
-                  const int iz = base[2] + dz;
-                  if (iz < 0 || iz >= kBlockDim) continue;
-                  const float w = wxy * wz[dz];
-                  const int l = local_index(ix, iy, iz);
-                  na[l] += w * va;
-                  da[l] += w;
-                }
-              }
-            }
-          }
-        }
-      }
-      for (int a = 0; a < 3; ++a)
-        for (int l = 0; l < kBlockVoxels; ++l) {
-          const float d = den[a * kBlockVoxels + l];
-          u[a][b * kBlockVoxels + l] = d > 0 ? num[a * kBlockVoxels + l] / d : 0.0f;
-          weight[a][b * kBlockVoxels + l] = d;
-        }
-    }
-  });
-}
-
 namespace {
 
 // Indices and trilinear weights of the 8 faces around a point for one component. Corner k
@@ -372,6 +284,125 @@ inline std::pair<uint32_t, uint32_t> block_particles(const ParticleBins& bins, s
 }
 
 }  // namespace
+
+namespace {
+
+// Adds a block's window (margin 1) into the face arrays: its own cells and the one-cell
+// ring of its neighbours (faces of unallocated blocks are dropped).
+void add_window(const SparseTopology& topo, std::size_t b, const float* win, float* dst) {
+  using W = Window<1>;
+  for (int x = -1; x <= kBlockDim; ++x)
+    for (int y = -1; y <= kBlockDim; ++y) {
+      const float* row = win + W::index(x, y, -1);
+      for (int seg = -1; seg <= 1; ++seg) {
+        const int z0 = seg < 0 ? -1 : (seg == 0 ? 0 : kBlockDim), z1 = seg < 0 ? 0 : (seg == 0 ? kBlockDim : kBlockDim + 1);
+        const int nb = topo.neighbour(b, halo_block(x), halo_block(y), seg);
+        if (nb < 0) continue;
+        float* d = dst + static_cast<std::size_t>(nb) * kBlockVoxels + static_cast<std::size_t>(local_index(x, y, 0));
+        for (int z = z0; z < z1; ++z) d[z & 7] += row[z + 1];
+      }
+    }
+}
+
+}  // namespace
+
+// P2G as a scatter of each block's own particles into its window (margin 1: a particle's
+// 8 corners never leave it, so there is no range test), then added into the face arrays.
+// Blocks are taken in 8 colours by the parity of their block coordinates: two blocks of
+// one colour are never neighbours, so their windows never overlap and a colour's blocks
+// run in parallel without atomics. A face's sum is therefore taken in a fixed order
+// (colour of the contributing block, then bin order): the same for any thread count.
+// The gather it replaces (each block reading the particles of its 10^3 cells: every
+// particle visited about twice, each corner range-tested) was 15% of the dam break's CPU
+// (perf, 105k particles, 2 threads).
+void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins& bins,
+                       FaceArrays& u, FaceArrays& weight, bool threaded) {
+  using W = Window<1>;
+  const std::size_t nc = topo.num_cells(), nb = topo.num_blocks();
+  for (int a = 0; a < 3; ++a) {
+    u[a].resize(nc);
+    weight[a].resize(nc);
+  }
+  for_range(nb, 8, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t a = 0; a < 3; ++a) {
+      std::fill(u[a].begin() + static_cast<long>(b0 * kBlockVoxels), u[a].begin() + static_cast<long>(b1 * kBlockVoxels), 0.0f);
+      std::fill(weight[a].begin() + static_cast<long>(b0 * kBlockVoxels),
+                weight[a].begin() + static_cast<long>(b1 * kBlockVoxels), 0.0f);
+    }
+  });
+  std::array<std::vector<uint32_t>, 8> colour;
+  for (std::size_t b = 0; b < nb; ++b) {
+    const auto [s0, s1] = block_particles(bins, b);
+    if (s0 == s1) continue;
+    const Int3 o = topo.origin(b);
+    colour[static_cast<std::size_t>(((o.x >> 3) & 1) << 2 | ((o.y >> 3) & 1) << 1 | ((o.z >> 3) & 1))].push_back(
+        static_cast<uint32_t>(b));
+  }
+  const double inv = 1.0 / h;
+  struct Buffers {
+    float num[3][W::N], den[3][W::N];
+  };
+  for (const std::vector<uint32_t>& blocks : colour) {
+    for_range(blocks.size(), 1, threaded, [&](std::size_t k0, std::size_t k1) {
+      auto win = std::make_unique<Buffers>();
+      for (std::size_t k = k0; k < k1; ++k) {
+        const std::size_t b = blocks[k];
+        std::fill(&win->num[0][0], &win->num[0][0] + 3 * W::N, 0.0f);
+        std::fill(&win->den[0][0], &win->den[0][0] + 3 * W::N, 0.0f);
+        const Int3 o = topo.origin(b);
+        const double org[3] = {static_cast<double>(o.x), static_cast<double>(o.y), static_cast<double>(o.z)};
+        const auto [s0, s1] = block_particles(bins, b);
+        for (uint32_t s = s0; s < s1; ++s) {
+          const float* p = &bins.sorted_pos[3 * s];
+          const float* v = &bins.sorted_vel[3 * s];
+          // Block-local voxel coordinates for both staggerings (see PointCoords): integer
+          // along the component's axis (0..7 for a particle of this block), half-integer
+          // across it (-1..7).
+          int bi[3], bh[3];
+          float fi[3], fh[3];
+          for (int ax = 0; ax < 3; ++ax) {
+            const double g = p[ax] * inv - org[ax];
+            const double fl = std::floor(g), flh = std::floor(g - 0.5);
+            bi[ax] = static_cast<int>(fl);
+            fi[ax] = static_cast<float>(g - fl);
+            bh[ax] = static_cast<int>(flh);
+            fh[ax] = static_cast<float>(g - 0.5 - flh);
+          }
+          for (int a = 0; a < 3; ++a) {
+            int base[3];
+            float f[3];
+            for (int ax = 0; ax < 3; ++ax) {
+              base[ax] = std::clamp(ax == a ? bi[ax] : bh[ax], -1, kBlockDim - 1);  // clamp: float rounding only
+              f[ax] = ax == a ? fi[ax] : fh[ax];
+            }
+            const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
+            float* na = win->num[a];
+            float* da = win->den[a];
+            const float va = v[a];
+            const int l0 = W::index(base[0], base[1], base[2]);
+            for (int c = 0; c < 8; ++c) {
+              const int l = l0 + W::corner(c);
+              const float w = wx[c >> 2] * wy[(c >> 1) & 1] * wz[c & 1];
+              na[l] += w * va;
+              da[l] += w;
+            }
+          }
+        }
+        for (std::size_t a = 0; a < 3; ++a) {
+          add_window(topo, b, win->num[a], u[a].data());
+          add_window(topo, b, win->den[a], weight[a].data());
+        }
+      }
+    });
+  }
+  for_range(nc, 1 << 14, threaded, [&](std::size_t c0, std::size_t c1) {
+    for (std::size_t a = 0; a < 3; ++a)
+      for (std::size_t c = c0; c < c1; ++c) {
+        const float d = weight[a][c];
+        u[a][c] = d > 0 ? u[a][c] / d : 0.0f;
+      }
+  });
+}
 
 // G2P and advection walk the blocks and, in each, its particles in bin order (sorted by
 // cell), reading the grid through the block's window; each particle is written once, at

@@ -81,6 +81,55 @@ TEST(ParticlesToGrid, WeightsPartitionUnity) {
   }
 }
 
+// P2G against its definition, summed in double per face over every particle's 8
+// trilinear corners (looked up one by one): u = sum(w v) / sum(w) and weight = sum(w).
+// Float sums of at most ~60 terms of size <= 1 in another order: 2e-6 absolute. And the
+// same floats serially and threaded (the colour order fixes each face's summation).
+TEST(ParticlesToGrid, MatchesPerParticleDefinitionAndIsThreadIndependent) {
+  Blob s = random_blob(20000, 15);
+  FaceArrays u, w, u1, w1;
+  particles_to_grid(s.topo, s.h, s.bins, u, w, true);
+  particles_to_grid(s.topo, s.h, s.bins, u1, w1, false);
+  for (std::size_t a = 0; a < 3; ++a) {
+    ASSERT_EQ(u[a], u1[a]);
+    ASSERT_EQ(w[a], w1[a]);
+  }
+  std::array<std::vector<double>, 3> num, den;
+  for (std::size_t a = 0; a < 3; ++a) {
+    num[a].assign(s.topo.num_cells(), 0.0);
+    den[a].assign(s.topo.num_cells(), 0.0);
+  }
+  for (std::size_t i = 0; i < s.pos.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      int base[3];
+      double f[3];
+      for (int ax = 0; ax < 3; ++ax) {
+        const double g = s.pos[i][ax] / s.h - (ax == c ? 0.0 : 0.5);
+        base[ax] = static_cast<int>(std::floor(g));
+        f[ax] = g - base[ax];
+      }
+      for (int k = 0; k < 8; ++k) {
+        const int d[3] = {k >> 2, (k >> 1) & 1, k & 1};
+        const long id = s.topo.cell_index({base[0] + d[0], base[1] + d[1], base[2] + d[2]}, -1);
+        if (id < 0) continue;
+        double wt = 1;
+        for (int ax = 0; ax < 3; ++ax) wt *= d[ax] ? f[ax] : 1 - f[ax];
+        num[static_cast<std::size_t>(c)][static_cast<std::size_t>(id)] += wt * s.vel[i][c];
+        den[static_cast<std::size_t>(c)][static_cast<std::size_t>(id)] += wt;
+      }
+    }
+  std::size_t faces = 0;
+  for (std::size_t a = 0; a < 3; ++a)
+    for (std::size_t id = 0; id < s.topo.num_cells(); ++id) {
+      ASSERT_NEAR(w[a][id], den[a][id], 2e-6 * std::max(1.0, den[a][id])) << "component " << a << " face " << id;
+      if (den[a][id] > 1e-3) {
+        ++faces;
+        ASSERT_NEAR(u[a][id], num[a][id] / den[a][id], 2e-5) << "component " << a << " face " << id;
+      }
+    }
+  EXPECT_GT(faces, 10000u);
+}
+
 // A uniform velocity transfers exactly (a weighted mean of equal values), and G2P of it
 // gives it back, for PIC and FLIP alike (float: 1e-6 relative).
 TEST(ParticlesToGrid, UniformFieldRoundTrip) {
