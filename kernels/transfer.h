@@ -3,16 +3,20 @@
 // "Animating sand as a fluid": FLIP/PIC), RK2 advection, and the liquid level set from
 // the particles.
 //
-// All transfers are gathers: each block reads the particles binned in its cells and its
-// neighbours' (ParticleBins, sorted by cell), and each particle reads the grid. No
-// atomics and no order-dependent sums, so results are bitwise identical for any thread
-// count.
+// No atomics and no order-dependent sums, so results are bitwise identical for any thread
+// count. Each block works on its own particles (ParticleBins, sorted by cell: a block's
+// particles are one range) through a dense window of its faces plus a margin: G2P and
+// advection read the window (gathers; each particle written once); P2G scatters into the
+// block's window and adds it to the grid, blocks taken in 8 parity colours so that no
+// two windows of a colour overlap (each face's sum in a fixed order); the level set reads
+// the particles of each voxel's 27 cells.
 //
 // Why hand-written: OpenVDB's generic point tools were measured too slow for the per-step
 // path on this machine (points::rasterizeTrilinear 21-30 ms and tools::ParticlesToLevelSet
-// 135 ms for 105k particles); these leaf-local gathers measured, in the dam break at 105k
-// particles on 2 threads (decant bench dambreak, node_ms): P2G with its velocity
-// extrapolation 10-11 ms, liquid level set 3.5-4.8 ms, G2P 6.7 ms, advection 6.7 ms.
+// 135 ms for 105k particles). perf CPU samples over the dam break (105k particles, 60
+// steps, 2 threads, loaded machine), before -> after the windows: G2P 3894 -> 1945,
+// advection 3412 -> 1524 (plus 834 loading both kernels' windows), P2G 2717 -> 2110 (its
+// window adds included), level set 1856 -> 1288.
 #pragma once
 
 #include <array>
