@@ -106,11 +106,17 @@ extern "C" const char* decant_last_error(const decant_context* ctx) {
 extern "C" decant_status decant_context_set_log(decant_context* ctx, decant_log_fn callback,
                                                 decant_log_level min_level, void* user) {
   return guarded(ctx, [&] {
-    if (min_level < DECANT_LOG_TRACE || min_level > DECANT_LOG_ERROR)
+    // A C caller may pass any int (the C test passes 17): in C++ loading an enum object
+    // outside its values' range is undefined (UBSan's enum check stopped the ASan run here),
+    // so the bytes are read as the int they are and checked before becoming the enum.
+    static_assert(sizeof(decant_log_level) == sizeof(int), "decant_log_level is an int in C");
+    int level = 0;
+    std::memcpy(&level, &min_level, sizeof level);
+    if (level < DECANT_LOG_TRACE || level > DECANT_LOG_ERROR)
       return capi::fail(ctx, DECANT_ERROR_INVALID_ARGUMENT, "decant_context_set_log: level " +
-                                                                std::to_string(min_level) + " is not a decant_log_level");
+                                                                std::to_string(level) + " is not a decant_log_level");
     ctx->log = callback;
-    ctx->log_min = min_level;
+    ctx->log_min = static_cast<decant_log_level>(level);
     ctx->log_user = user;
     return DECANT_OK;
   });

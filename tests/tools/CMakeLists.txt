@@ -58,10 +58,15 @@ target_sources(decant_tools_tests PRIVATE bench_paper_cli_test.cpp converge_cli_
 # Python loads the sanitized libdecant_c.so into an uninstrumented interpreter: the ASan
 # runtime must come first (LD_PRELOAD), and LeakSanitizer is off for these two tests (the
 # interpreter's own allocations at exit are reported as leaks; the C client, which runs the
-# same calls, keeps it on).
+# same calls, keeps it on). libstdc++ is preloaded right after it: the interpreter does not
+# link it, so when ASan starts it finds no __cxa_throw to intercept, and the first C++
+# exception thrown inside the library ("CHECK failed: real___cxa_throw != 0", seen in the
+# first complete --sanitize run, 2026-12-13) aborted the client.
 if(DECANT_SANITIZE AND DECANT_PYTHON3)
   execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
                   OUTPUT_VARIABLE DECANT_LIBASAN OUTPUT_STRIP_TRAILING_WHITESPACE)
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libstdc++.so.6
+                  OUTPUT_VARIABLE DECANT_LIBSTDCXX OUTPUT_STRIP_TRAILING_WHITESPACE)
   set_tests_properties(CApi.PythonCtypesClient CApi.PythonCtypesClientScene PROPERTIES
-                       ENVIRONMENT "LD_PRELOAD=${DECANT_LIBASAN};ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
+                       ENVIRONMENT "LD_PRELOAD=${DECANT_LIBASAN}:${DECANT_LIBSTDCXX};ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
 endif()
