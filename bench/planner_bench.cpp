@@ -239,11 +239,14 @@ BENCHMARK(BM_GuidanceEnergy)->Args({6000, 40})->Args({54000, 20})->Args({54000, 
 
 // One refinement objective evaluation with gradient: kinematics + every term of (1) with
 // (3) (as the planning loop builds it) + c_trust, L = range(0) terms of 40 points.
+// mean = false: the paper's sum with weight 1 (what main had before the mean: the same
+// objective as before, for before/after ratios); true: the loop's default, 1000 × the mean.
 void refinement_optimizer(planner::TrajectoryOptimizer& opt, const planner::PouringProblem& p,
-                          const planner::Trajectory& q, std::size_t terms) {
+                          const planner::Trajectory& q, std::size_t terms, bool mean = false) {
   planner::add_initialization_energies(opt, p, 0.0);
   planner::add_phase2_energies(opt, p);
-  auto guide = std::make_unique<planner::GuidanceEnergy>(1.0, planner::GuidanceEnergy::Scale::Sum);
+  auto guide = mean ? std::make_unique<planner::GuidanceEnergy>(planner::LoopOptions{}.guide_weight)
+                    : std::make_unique<planner::GuidanceEnergy>(1.0, planner::GuidanceEnergy::Scale::Sum);
   add_synthetic_terms(*guide, p, q, terms, 40);
   opt.add_energy(std::move(guide));
   opt.add_energy(std::make_unique<planner::TrustRegionEnergy>(q.q, 100.0));
@@ -264,13 +267,14 @@ BENCHMARK(BM_RefinementEvaluation)->Arg(0)->Arg(54000)->Unit(benchmark::kMillise
     ->MeasureProcessCPUTime()->UseRealTime();
 
 // A whole refinement optimization Q_Ck>2 from Q_C2 (Table 2's "each Q_Ck>2 < 3 s"), with
-// L = range(0) synthetic terms and the scene's trust weight (100).
+// L = range(0) synthetic terms and the scene's trust weight (100); range(1) = 1: c_guide*
+// as the loop builds it (mean, guide_weight 1000), 0: the paper's sum.
 void BM_RefinementSolve(benchmark::State& state) {
   const auto& p = bundled_problem();
   const planner::Trajectory& q = bundled_q_c2();
   for (auto _ : state) {
     planner::TrajectoryOptimizer opt(p);
-    refinement_optimizer(opt, p, q, static_cast<std::size_t>(state.range(0)));
+    refinement_optimizer(opt, p, q, static_cast<std::size_t>(state.range(0)), state.range(1) == 1);
     const planner::SolveOutcome out = opt.solve(q, "refinement");
     state.counters["feasible"] = out.record.feasible;
     state.counters["evaluations"] = out.record.evaluations;
@@ -287,7 +291,7 @@ void BM_RefinementSolve(benchmark::State& state) {
     state.counters["status_maxeval"] = out.record.status.find("eval") != std::string::npos;
   }
 }
-BENCHMARK(BM_RefinementSolve)->Arg(6000)->Arg(54000)->Unit(benchmark::kSecond)->Iterations(1)
+BENCHMARK(BM_RefinementSolve)->Args({6000, 0})->Args({54000, 0})->Args({54000, 1})->Unit(benchmark::kSecond)->Iterations(1)
     ->MeasureProcessCPUTime()->UseRealTime();
 
 }  // namespace

@@ -21,6 +21,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <string>
 #include <utility>
@@ -53,5 +55,29 @@ inline double ordered_sum(const std::vector<double>& partials) {
   return s;
 }
 }  // namespace detail
+
+// The shape of the per-row terms (c_dir, c_tilt, c_hold, c_spill: pouring.h, tilt.h): a
+// weight and Σ_{i=first}^{last} f(i), f evaluated in parallel over rows (f may add its
+// gradient into its own row), the per-row partials added in row order (deterministic).
+class RowSumEnergy : public Energy {
+ public:
+  RowSumEnergy(std::string name, double weight) : Energy(std::move(name)), weight_(weight) {}
+  double weight() const { return weight_; }
+
+ protected:
+  template <class F>
+  double row_sum(int first, int last, F&& f) const {
+    if (last < first) return 0.0;
+    partial_.assign(static_cast<std::size_t>(last - first + 1), 0.0);
+    tbb::parallel_for(tbb::blocked_range<int>(first, last + 1, 32), [&](const tbb::blocked_range<int>& r) {
+      for (int i = r.begin(); i < r.end(); ++i) partial_[static_cast<std::size_t>(i - first)] = f(i);
+    });
+    return detail::ordered_sum(partial_);
+  }
+  double weight_;
+
+ private:
+  mutable std::vector<double> partial_;  // scratch: one evaluation at a time (see @file)
+};
 
 }  // namespace decant::planner

@@ -1,8 +1,5 @@
 #include "planner/energies/pouring.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <cmath>
 
 namespace decant::planner {
@@ -18,26 +15,20 @@ double OrientEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* 
 
 double DirectionEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const {
   const PouringProblem& pb = kin.problem();
-  const int p = pb.phase_steps();
   const Eigen::Vector3d target = pb.target_opening;
-  if (partial_.size() != static_cast<std::size_t>(p + 1)) partial_.assign(p + 1, 0.0);
-  tbb::parallel_for(tbb::blocked_range<int>(1, p + 1, 32), [&](const tbb::blocked_range<int>& r) {
-    for (int i = r.begin(); i < r.end(); ++i) {
-      const Eigen::Vector3d dl = target - kin.opening(i);
-      const Eigen::Vector3d& a = kin.axis(i);
-      const double cr = dl.x() * a.y() - dl.y() * a.x();
-      partial_[i] = weight_ * cr * cr;
-      if (grad) {
-        const auto Jc = kin.opening_jacobian(i);  // d(dl)/dq = −Jc
-        const auto Ja = kin.axis_jacobian(i);
-        grad->row(i) += (2.0 * weight_ * cr) *
-                        (-Jc.row(0) * a.y() + dl.x() * Ja.row(1) + Jc.row(1) * a.x() -
-                         dl.y() * Ja.row(0));
-      }
+  // Rows 1..P (row 0 is fixed and contributes a constant).
+  return row_sum(1, pb.phase_steps(), [&](int i) {
+    const Eigen::Vector3d dl = target - kin.opening(i);
+    const Eigen::Vector3d& a = kin.axis(i);
+    const double cr = dl.x() * a.y() - dl.y() * a.x();
+    if (grad) {
+      const auto Jc = kin.opening_jacobian(i);  // d(dl)/dq = −Jc
+      const auto Ja = kin.axis_jacobian(i);
+      grad->row(i) += (2.0 * weight_ * cr) *
+                      (-Jc.row(0) * a.y() + dl.x() * Ja.row(1) + Jc.row(1) * a.x() - dl.y() * Ja.row(0));
     }
+    return weight_ * cr * cr;
   });
-  partial_[0] = 0.0;
-  return detail::ordered_sum(partial_);
 }
 
 double HintEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const {

@@ -29,14 +29,10 @@ class OrientEnergy final : public Energy {
   double weight_;
 };
 
-class DirectionEnergy final : public Energy {
+class DirectionEnergy final : public RowSumEnergy {
  public:
-  explicit DirectionEnergy(double weight = 1.0) : Energy("dir"), weight_(weight) {}
+  explicit DirectionEnergy(double weight = 1.0) : RowSumEnergy("dir", weight) {}
   double evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const override;
-
- private:
-  double weight_;
-  mutable std::vector<double> partial_;
 };
 
 class HintEnergy final : public Energy {

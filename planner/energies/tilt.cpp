@@ -1,26 +1,9 @@
 #include "planner/energies/tilt.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cmath>
 
 namespace decant::planner {
-namespace {
-
-// Σ f(i) over rows [first, last] in parallel; partials in row order (energy.h).
-template <class F>
-double row_sum(std::vector<double>& partial, int first, int last, F&& f) {
-  if (last < first) return 0.0;
-  partial.assign(static_cast<std::size_t>(last - first + 1), 0.0);
-  tbb::parallel_for(tbb::blocked_range<int>(first, last + 1, 32), [&](const tbb::blocked_range<int>& r) {
-    for (int i = r.begin(); i < r.end(); ++i) partial[static_cast<std::size_t>(i - first)] = f(i);
-  });
-  return detail::ordered_sum(partial);
-}
-
-}  // namespace
 
 double TiltScheduleEnergy::scheduled_tilt(const PouringProblem& pb, int row) {
   const int p = pb.phase_steps(), m = pb.steps() - 1 - p;
@@ -33,7 +16,7 @@ double TiltScheduleEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::Matr
   const int p = pb.phase_steps(), n = kin.steps(), m = n - 1 - p;
   if (m <= 0) return 0.0;
   const double w = weight_ / m;
-  return row_sum(partial_, p + 1, n - 1, [&](int i) {
+  return row_sum(p + 1, n - 1, [&](int i) {
     const double e = kin.axis(i).z() - std::cos(scheduled_tilt(pb, i));
     if (grad) grad->row(i) += (2.0 * w * e) * kin.axis_jacobian(i).row(2);
     return w * e * e;
@@ -46,7 +29,7 @@ double HoldEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* gr
   if (m <= 0) return 0.0;
   const double w = weight_ / m;
   const Eigen::Vector3d h = pb.hint_target();
-  return row_sum(partial_, p + 1, n - 1, [&](int i) {
+  return row_sum(p + 1, n - 1, [&](int i) {
     const Eigen::Vector3d dl = h - kin.opening(i);
     if (grad) grad->row(i) += (-2.0 * w) * (kin.opening_jacobian(i).transpose() * dl).transpose();
     return w * dl.squaredNorm();
@@ -68,7 +51,7 @@ double SpillGuardEnergy::evaluate(const TrajectoryKinematics& kin, Eigen::Matrix
   const int p = pb.phase_steps();
   const double w = weight_ / p, cs = std::cos(pb.spill_tilt), r = pb.spill_radius;
   const Eigen::Vector3d target = pb.target_opening;
-  return row_sum(partial_, 1, p, [&](int i) {
+  return row_sum(1, p, [&](int i) {
     const double h = cs - kin.axis(i).z();  // > 0: tilted past the spill angle
     if (h <= 0) return 0.0;
     const Eigen::Vector2d off = (kin.opening(i) - target).head<2>();

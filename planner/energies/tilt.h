@@ -32,38 +32,26 @@
 
 namespace decant::planner {
 
-class TiltScheduleEnergy final : public Energy {
+class TiltScheduleEnergy final : public RowSumEnergy {
  public:
-  explicit TiltScheduleEnergy(double weight) : Energy("tilt"), weight_(weight) {}
+  explicit TiltScheduleEnergy(double weight) : RowSumEnergy("tilt", weight) {}
   double evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const override;
   // θ*(i) for a phase-2 row i (P < i < N).
   static double scheduled_tilt(const PouringProblem& problem, int row);
-
- private:
-  double weight_;
-  mutable std::vector<double> partial_;
 };
 
-class HoldEnergy final : public Energy {
+class HoldEnergy final : public RowSumEnergy {
  public:
-  explicit HoldEnergy(double weight) : Energy("hold"), weight_(weight) {}
+  explicit HoldEnergy(double weight) : RowSumEnergy("hold", weight) {}
   double evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const override;
-
- private:
-  double weight_;
-  mutable std::vector<double> partial_;
 };
 
-class SpillGuardEnergy final : public Energy {
+class SpillGuardEnergy final : public RowSumEnergy {
  public:
-  explicit SpillGuardEnergy(double weight) : Energy("spill"), weight_(weight) {}
+  explicit SpillGuardEnergy(double weight) : RowSumEnergy("spill", weight) {}
   double evaluate(const TrajectoryKinematics& kin, Eigen::MatrixXd* grad) const override;
   // g(d) and dg/dd for radius r.
   static double gate(double d, double r, double* slope = nullptr);
-
- private:
-  double weight_;
-  mutable std::vector<double> partial_;
 };
 
 }  // namespace decant::planner
