@@ -101,6 +101,15 @@ planner::LoopIteration iteration_from_json(const nlohmann::json& j) {
       it.pass.outcome.particles = o.at("particles").get<std::size_t>();
     }
     if (j.contains("faults") && !j.at("faults").is_null()) it.pass.faults = faults_from_json(j.at("faults"));
+    // The solve's ending: the loop's final choice (the best simulated iteration) considers
+    // only feasible solves, so a resumed run must know which of its recorded ones were;
+    // without this every resumed iteration read as infeasible and could never be chosen.
+    if (j.contains("solve") && j.at("solve").is_object()) {
+      const auto& s = j.at("solve");
+      it.solve.feasible = s.value("feasible", false);
+      it.solve.infeasible = s.value("infeasible", std::string());
+      it.solve.status = s.value("status", std::string());
+    }
     const auto& s = j.at("seconds");
     it.pass.simulate_seconds = s.at("simulate").get<double>();
     it.pass.analyse_seconds = s.at("analyse").get<double>();

@@ -75,3 +75,19 @@ TEST(PlanRecordIo, MalformedFaultsNameTheField) {
 }
 
 }  // namespace
+
+// --resume picks the final trajectory among the recorded iterations too, and the loop
+// chooses only feasible solves: the record must bring the solve's ending back.
+TEST(PlanRecordIo, SolveFeasibilityRoundTrips) {
+  planner::LoopIteration it = simulated_iteration();
+  it.solve.feasible = true;
+  it.solve.status = "XTOL_REACHED";
+  const planner::LoopIteration back = io::iteration_from_json(nlohmann::json::parse(io::iteration_to_json(it).dump(1)));
+  EXPECT_TRUE(back.solve.feasible);
+  EXPECT_EQ(back.solve.status, "XTOL_REACHED");
+  it.solve.feasible = false;
+  it.solve.infeasible = "c_coll at step 12";
+  const planner::LoopIteration bad = io::iteration_from_json(io::iteration_to_json(it));
+  EXPECT_FALSE(bad.solve.feasible);
+  EXPECT_EQ(bad.solve.infeasible, "c_coll at step 12");
+}
