@@ -253,7 +253,7 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
           const double ql = rl >= 0 ? x[static_cast<std::size_t>(rl)]
                                     : ghost(x[static_cast<std::size_t>(ru)], phi[id], phi[static_cast<std::size_t>(lo)], opt.theta_min);
           u[ax][id] = static_cast<float>(u[ax][id] - (qu - ql));
-          valid[ax][id] = 1;
+          valid[ax][id] = w >= opt.min_valid_fraction ? 1 : 0;
         }
       }
   });

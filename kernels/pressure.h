@@ -35,6 +35,14 @@ struct PressureOptions {
   int max_iterations = 1000;
   Preconditioner preconditioner = Preconditioner::kMultigrid;
   double theta_min = 0.01;       // ghost-fluid interface fraction floor
+  // Faces whose open fraction is below this are updated but not marked valid, so that
+  // extrapolation (extrapolate_velocity) gives them their open neighbours' velocity. Their
+  // flux w u barely enters the system, so their velocity is ill-determined: next to air
+  // (ghost fluid, u -= q_c / theta) such faces carried 2.5-8.5 m/s in the paper bottle
+  // (voxel 3.9 mm) where the liquid moved below 0.7 m/s, extrapolation spread that into
+  // the band, and particles sampling it jumped up to 11 voxels in a substep, some through
+  // the walls. 0: every face with w > 0 is valid (the method as published).
+  double min_valid_fraction = 0.1;
   double coarse_scale = 1.6;     // scaling of the aggregation coarse correction (< 2)
 };
 

@@ -224,3 +224,53 @@ TEST(Extrapolate, FrontierEqualsVisitingEveryFace) {
     }
   EXPECT_GT(filled, topo.active_voxels());  // the layers reached well beyond the seeds
 }
+
+// Faces mostly closed by a solid carry an ill-determined projected velocity: their flux
+// w u barely enters the system, and next to air the ghost fluid's update u -= q_c / theta
+// makes it many times the liquid's speed when w / theta does not dominate the cell's row
+// (kernels/pressure.h, min_valid_fraction; in the paper bottle 2.5-8.5 m/s next to liquid
+// below 0.7 m/s). The tank with its free surface 0.02 voxel above the top cells' centres
+// (theta = 0.02) and the top faces of every other column 95% closed (w = 0.05, as a lid
+// with holes), a random field in [-1, 1] m/s: with the floor at 0 those faces are marked
+// valid and carry > 3 m/s (measured below); with the default floor (0.1) they are left to
+// extrapolation and every valid face stays within 3 m/s (the projected unit random field
+// on the open faces: measured 2.4).
+TEST(Pressure, MostlyClosedFacesAreLeftToExtrapolation) {
+  auto run = [](double min_valid) {
+    Tank t;
+    t.depth = 0.652;
+    for (std::size_t b = 0; b < t.topo.num_blocks(); ++b)
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const Int3 o = t.topo.origin(b), c = local_coord(l);
+        const int i = o.x + c.x, j = o.y + c.y, k = o.z + c.z;
+        const std::size_t id = b * kBlockVoxels + static_cast<std::size_t>(l);
+        const bool inside = i >= 0 && i < t.nx && j >= 0 && j < t.ny && k >= 0;
+        t.phi[id] = inside ? static_cast<float>((k + 0.5) * t.h - t.depth) : 1.0f;
+        if (inside && k == 7 && (i + j) % 2 == 0) t.fraction[2][id] = 0.05f;  // the face below cell k = 7
+      }
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> d(-1, 1);
+    for (auto& a : t.u)
+      for (auto& x : a) x = d(rng);
+    PressureOptions o;
+    o.min_valid_fraction = min_valid;
+    const PressureResult r = project(t.topo, t.phi, t.fraction, t.u_solid, t.u, t.pressure, t.valid, o, t.ws);
+    EXPECT_LE(r.residual, o.tolerance);
+    double worst = 0;
+    std::size_t left = 0;
+    for (std::size_t a = 0; a < 3; ++a)
+      for (std::size_t i = 0; i < t.u[a].size(); ++i) {
+        if (t.valid[a][i]) worst = std::max(worst, static_cast<double>(std::abs(t.u[a][i])));
+        if (t.fraction[a][i] > 0 && t.fraction[a][i] < 0.1f && !t.valid[a][i]) ++left;
+      }
+    return std::make_pair(worst, left);
+  };
+  const auto [now, left] = run(0.1);
+  const auto [old, old_left] = run(0.0);
+  std::printf("valid faces max |u|: %.2f m/s (fraction floor 0.1), %.2f m/s (floor 0); faces left to extrapolation %zu\n",
+              now, old, left);
+  EXPECT_LE(now, 3.0);
+  EXPECT_EQ(left, 40u);  // half of the 10 x 8 columns
+  EXPECT_EQ(old_left, 0u);
+  EXPECT_GT(old, 3.0);
+}
