@@ -146,3 +146,72 @@ TEST(SimulatorErrors, GraphErrorRepeatsOnTheNextStep) {
     EXPECT_EQ(sim.state().step, 0);
   }
 }
+
+namespace {
+
+// A 10 x 10 x 10-voxel block of liquid in free space (no gravity, no solids, no walls) at
+// voxel 0.02 m, step 0.01 s, CFL 2 voxels (0.04 m per substep), every particle moving at
+// `v` along x plus `noise` times (-1)^(x sub-cell parity) (0: a uniform block).
+std::pair<std::shared_ptr<FluidModel>, FluidState> drifting_block(double v, double noise) {
+  auto model = std::make_shared<FluidModel>();
+  model->voxel_size = 0.02;
+  model->step_dt = 0.01;
+  model->cfl = 2.0;
+  model->gravity = Eigen::Vector3d::Zero();
+  model->flip_ratio = 1.0;  // FLIP: the particles keep their noise; the grid averages it out
+  const Eigen::Vector3d a(0.1, 0.1, 0.1), b(0.3, 0.3, 0.3);
+  kernels::SeedOptions so;
+  so.jitter = 0;  // particles at the sub-cell centres: the P2G average cancels the parity
+  FluidState s = make_state(*model, kernels::seed_particles([&](const Eigen::Vector3d& x) { return kernels::sdf::box(x, a, b); },
+                                                           Eigen::AlignedBox3d(a, b), model->voxel_size, so));
+  const double q = model->voxel_size / 2;
+  for (std::size_t i = 0; i < s.position.size(); ++i) {
+    const Vec3f& x = s.position[i];
+    const int parity = static_cast<int>(std::floor(x.x / q)) & 1;
+    s.velocity[i] = {static_cast<float>(v + (parity ? noise : -noise)), 0.0f, 0.0f};
+  }
+  return {model, std::move(s)};
+}
+
+}  // namespace
+
+// Known answer: a block moving uniformly at v needs ceil(v T / (cfl h)) substeps per step
+// (the split's largest substep moves exactly cfl voxels), here v = 9.6 m/s: 2.4 -> 3, and
+// no particle moves more than cfl voxels (1e-4 for float positions).
+TEST(SceneCfl, UniformBlockNeedsCeilOfItsCourantNumber) {
+  auto [model, state] = drifting_block(9.6, 0.0);
+  Simulator sim(model, std::move(state));
+  for (int i = 0; i < 3; ++i) {
+    const StepStats& st = sim.step();
+    EXPECT_EQ(st.substeps, 3) << "step " << i;
+    EXPECT_NEAR(st.max_grid_speed, 9.6, 1e-4);
+    EXPECT_LE(st.max_cfl, 2.0 * (1 + 1e-4)) << "step " << i;
+  }
+}
+
+// The split bounds what advection uses, the transferred grid velocity, not the particles'
+// own: FLIP particles at 1 m/s +- 5 m/s along x (alternating with the x sub-cell, so the
+// trilinear P2G weights 1/4, 3/4, 3/4, 1/4 cancel the noise on interior x-faces and leave
+// (3/4 - 1/4) 5 = 2.5 m/s on the block's two x-boundary faces) would split every step in
+// two by their own speed (6 m/s: 1.5 voxels); the grid's bound (3.5 m/s: 0.9 voxel) runs
+// the first step in one substep, and what advection then does (the projection adds to
+// the boundary faces: measured 1.6 voxels) stays within cfl voxels (1e-4 for float
+// positions) in every step while the noise spreads the block (later steps split again:
+// the spread particles carry their own velocity to their faces).
+TEST(SceneCfl, ParticleNoiseTheGridAveragesOutDoesNotSplitTheStep) {
+  auto [model, state] = drifting_block(1.0, 5.0);
+  Simulator sim(model, std::move(state));
+  for (int i = 0; i < 4; ++i) {
+    const StepStats& st = sim.step();
+    std::printf("step %d: substeps %d, particle speed %.2f, grid speed bound %.2f, max cfl %.2f\n", i, st.substeps,
+                st.max_speed, st.max_grid_speed, st.max_cfl);
+    EXPECT_GT(st.max_speed, 5.9) << "step " << i;  // the particles keep their noise (FLIP)
+    if (i == 0) {
+      EXPECT_NEAR(st.max_grid_speed, 3.5, 1e-4);
+    }
+    if (i == 0) {
+      EXPECT_EQ(st.substeps, 1);
+    }
+    EXPECT_LE(st.max_cfl, 2.0 * (1 + 1e-4)) << "step " << i;
+  }
+}
