@@ -14,12 +14,6 @@
 // the liquid cells (pressure unknowns) and the substeps (where the time goes).
 // --layers L (with --engine-only): the model's extrapolation_layers (a study knob).
 // --where --fast V: the fastest particle of every step whose max speed exceeds V m/s (4).
-// --engine-only --where: every K steps, who sets the CFL split (particles faster than one
-// substep allows, near a wall or outside the source's cavity) and, when a particle moved
-// more than cfl voxels, the worst one's grid velocities and the faces above 1 m/s by open
-// fraction (how the near-wall velocity spikes of kernels/pressure.h were found).
-// Engine-only columns: vgrid is StepStats::max_grid_speed (the split's bound), vsolid the
-// solids' surface speed bound, cfl/over the largest move in voxels and the overruns.
 // --viscosity overrides the scene's /liquid/viscosity (Pa s). --engine-only runs the
 // simulator alone (no streamline analysis beside it) and adds each step's process CPU
 // time, which is the figure to compare on a loaded machine (wall time there measures the
@@ -44,7 +38,6 @@
 #include "engine/fluid_state.h"
 #include "kernels/level_set.h"
 #include "kernels/solids.h"
-#include "kernels/transfer.h"
 #include "planner/initialization.h"
 #include "planner/planning_loop.h"
 
@@ -89,7 +82,7 @@ void print_medians(const std::vector<engine::StepStats>& history) {
 // The pass without the planner's analysis: the simulator alone, as simulate_pass sets it
 // up (the source follows T_Od(q_i), the liquid starts at q_1).
 int run_engine_only(const planner::PouringProblem& problem, const planner::LiquidSetup& liquid,
-                    const planner::Trajectory& q, int every, int layers, bool where) {
+                    const planner::Trajectory& q, int every, int layers) {
   const std::vector<kernels::Pose> poses = planner::container_poses(problem, q);
   auto model = std::make_shared<engine::FluidModel>(*liquid.model);
   if (layers > 0) model->extrapolation_layers = layers;
@@ -123,8 +116,8 @@ int run_engine_only(const planner::PouringProblem& problem, const planner::Liqui
     std::printf("seeded particles within 0.1 voxel of a solid: %d\n", inside);
   }
   engine::Simulator sim(model, engine::make_state(*model, start));
-  std::printf("%6s %4s %6s %8s %8s %5s %5s %7s %7s %6s %6s %8s %8s\n", "step", "sub", "blocks", "active", "cells", "p_it", "v_it",
-              "vgrid", "vsolid", "cfl", "over", "ms", "cpu_ms");
+  std::printf("%6s %4s %6s %8s %8s %5s %5s %7s %8s %8s\n", "step", "sub", "blocks", "active", "cells", "p_it", "v_it", "vmax",
+              "ms", "cpu_ms");
   std::vector<double> ms, cpu;
   const double w0 = process_cpu();
   const auto t0 = std::chrono::steady_clock::now();
@@ -134,119 +127,8 @@ int run_engine_only(const planner::PouringProblem& problem, const planner::Liqui
     cpu.push_back(1e3 * (process_cpu() - c0));
     ms.push_back(1e3 * st.seconds);
     if ((i + 1) % every == 0)
-      std::printf("%6d %4d %6zu %8zu %8zu %5d %5d %7.3f %7.3f %6.2f %6zu %8.2f %8.2f\n", i + 1, st.substeps, st.blocks, st.active_voxels,
-                  st.liquid_cells, st.pressure_iterations, st.viscosity_iterations, st.max_grid_speed, st.max_solid_speed, st.max_cfl,
-                  st.cfl_overruns, ms.back(), cpu.back());
-    if (where && (i + 1) % every == 0) {
-      // Who sets the CFL split: particles faster than one substep allows ((v + g T) T <= cfl h),
-      // by their solid distance and whether they are still in the source's cavity.
-      const double T = model->step_dt, v1 = model->cfl * model->voxel_size / T - model->gravity.norm() * T;
-      const engine::FluidState& S = sim.state();
-      kernels::SolidSet set;
-      for (std::size_t k = 0; k < model->solids.size(); ++k) {
-        kernels::RigidMotion m;
-        m.begin = m.end = S.solid_pose[k];
-        m.dt = T;
-        set.solids.push_back(kernels::SolidInstance::make(*model->solids[k].level_set, m, 0.0));
-      }
-      kernels::LevelSet::Sampler cav(*liquid.source_cavity);
-      int fast_n = 0, fast_wall = 0, fast_out = 0, grid_fast = 0;
-      for (std::size_t j = 0; j < S.position.size(); ++j) {
-        const kernels::Vec3f& v = S.velocity[j];
-        const kernels::Vec3f& gv = S.grid_velocity[j];
-        if (std::sqrt(gv.x * gv.x + gv.y * gv.y + gv.z * gv.z) > v1) ++grid_fast;
-        if (std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z) <= v1) continue;
-        ++fast_n;
-        const Eigen::Vector3d w(S.position[j].x, S.position[j].y, S.position[j].z);
-        if (kernels::sample_solids(set, w, false).phi < model->voxel_size) ++fast_wall;
-        const Eigen::Vector3d xl = S.solid_pose[liquid.source_solid].to_local(w);
-        if (cav.value(xl) > 0) {
-          if (++fast_out <= 3)
-            std::printf("       fast #%zu outside the cavity: local (%.4f %.4f %.4f) r %.4f, solid phi %.2f voxels, v (%.2f %.2f %.2f)\n", j,
-                        xl.x(), xl.y(), xl.z(), std::hypot(xl.x(), xl.y()), kernels::sample_solids(set, w, false).phi / model->voxel_size,
-                        v.x, v.y, v.z);
-        }
-      }
-      int over_n = 0, over_wall = 0;
-      double over_phi_min = 1e30, over_phi_max = -1e30;
-      for (std::size_t j = 0; j < S.position.size() && S.previous_position.size() == S.position.size(); ++j) {
-        const kernels::Vec3f d{S.position[j].x - S.previous_position[j].x, S.position[j].y - S.previous_position[j].y,
-                               S.position[j].z - S.previous_position[j].z};
-        if (std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z) <= model->cfl * model->voxel_size) continue;
-        ++over_n;
-        const Eigen::Vector3d w0(S.previous_position[j].x, S.previous_position[j].y, S.previous_position[j].z);
-        const double phi0 = kernels::sample_solids(set, w0, false).phi;  // end-of-step poses: close enough for a class
-        over_phi_min = std::min(over_phi_min, phi0 / model->voxel_size);
-        over_phi_max = std::max(over_phi_max, phi0 / model->voxel_size);
-        if (phi0 < model->voxel_size) ++over_wall;
-      }
-      if (over_n && S.u_old[0].size() == S.topology.num_cells()) {
-        // The worst one: its start grid velocity, the RK2 midpoint's, and the faces there.
-        std::size_t worst = 0;
-        float dmax = -1;
-        for (std::size_t j = 0; j < S.position.size(); ++j) {
-          const kernels::Vec3f d{S.position[j].x - S.previous_position[j].x, S.position[j].y - S.previous_position[j].y,
-                                 S.position[j].z - S.previous_position[j].z};
-          const float dd = d.x * d.x + d.y * d.y + d.z * d.z;
-          if (dd > dmax) dmax = dd, worst = j;
-        }
-        const double h = model->voxel_size, dt = st.min_substep_dt;
-        const kernels::Vec3f x0 = S.previous_position[worst], g0 = S.grid_velocity[worst];
-        const kernels::Vec3f mid = x0 + (0.5f * static_cast<float>(dt)) * g0;
-        const kernels::Vec3f un = kernels::sample_faces(S.topology, h, S.u, mid, -1),
-                             uo = kernels::sample_faces(S.topology, h, S.u_old, mid, -1);
-        std::printf("       worst #%zu moved %.2f voxels: grid vel at start (%.3f %.3f %.3f), at mid u_new (%.3f %.3f %.3f) u_old (%.3f %.3f %.3f); v now (%.3f %.3f %.3f)\n",
-                    worst, std::sqrt(dmax) / h, g0.x, g0.y, g0.z, un.x, un.y, un.z, uo.x, uo.y, uo.z, S.velocity[worst].x,
-                    S.velocity[worst].y, S.velocity[worst].z);
-        // The largest |u_new| and |u_old| faces within 2 voxels of mid, with their open fraction.
-        for (int a = 0; a < 3; ++a) {
-          double best = 0, bf = 0, bw = 0, bo = 0;
-          for (int dx = -2; dx <= 2; ++dx)
-            for (int dy = -2; dy <= 2; ++dy)
-              for (int dz = -2; dz <= 2; ++dz) {
-                const kernels::Int3 c{static_cast<int>(std::floor(mid.x / h)) + dx, static_cast<int>(std::floor(mid.y / h)) + dy,
-                                      static_cast<int>(std::floor(mid.z / h)) + dz};
-                const long id = S.topology.cell_index(c, -1);
-                if (id < 0) continue;
-                const std::size_t k = static_cast<std::size_t>(id);
-                const double v = S.u[static_cast<std::size_t>(a)][k];
-                if (std::abs(v) > std::abs(best))
-                  best = v, bf = S.fraction[static_cast<std::size_t>(a)][k], bw = S.weight[static_cast<std::size_t>(a)][k],
-                  bo = S.u_old[static_cast<std::size_t>(a)][k];
-              }
-          std::printf("         axis %d: max |u_new| near mid %.3f (fraction %.3f, P2G weight %.3f, u_old %.3f)\n", a, best, bf, bw, bo);
-        }
-      }
-      if (over_n && S.phi.size() == S.topology.num_cells()) {
-        // Faces with |u_new| > 1 m/s: by open fraction and by the phi of their two cells.
-        int cnt[4][3] = {};  // fraction bucket x (liquid|liquid, liquid|air, air|air)
-        const double hh = model->voxel_size;
-        for (std::size_t a = 0; a < 3; ++a)
-          for (std::size_t k = 0; k < S.topology.num_blocks(); ++k)
-            for (int l = 0; l < kernels::kBlockVoxels; ++l) {
-              const std::size_t id = k * kernels::kBlockVoxels + static_cast<std::size_t>(l);
-              if (std::abs(S.u[a][id]) <= 1.0f) continue;
-              const kernels::Int3 o = S.topology.origin(k), c0 = kernels::local_coord(l);
-              kernels::Int3 c{o.x + c0.x, o.y + c0.y, o.z + c0.z};
-              if (a == 0) --c.x; else if (a == 1) --c.y; else --c.z;
-              const long lo = S.topology.cell_index(c, -1);
-              const float f = S.fraction[a][id];
-              const int fb = f <= 0 ? 0 : (f <= 0.1f ? 1 : (f <= 0.5f ? 2 : 3));
-              const bool l1 = S.phi[id] < 0, l0 = lo >= 0 && S.phi[static_cast<std::size_t>(lo)] < 0;
-              ++cnt[fb][(l1 ? 0 : 1) + (l0 ? 0 : 1)];
-            }
-        (void)hh;
-        std::printf("       faces |u|>1 m/s [fraction 0 | (0,.1] | (.1,.5] | (.5,1]] x [liq|liq, liq|air, air|air]:");
-        for (auto& r : cnt) std::printf(" [%d %d %d]", r[0], r[1], r[2]);
-        std::printf("\n");
-      }
-      if (over_n)
-        std::printf("       moved > cfl in the last substep: %d (%d started within a voxel of a solid; start phi %.2f..%.2f voxels)\n",
-                    over_n, over_wall, over_phi_min, over_phi_max);
-      std::printf("       above %.3f m/s: %d particles (%d within a voxel of a solid, %d outside the source cavity); grid velocity above: %d\n",
-                  v1, fast_n, fast_wall, fast_out, grid_fast);
-    }
-    std::fflush(stdout);
+      std::printf("%6d %4d %6zu %8zu %8zu %5d %5d %7.3f %8.2f %8.2f\n", i + 1, st.substeps, st.blocks, st.active_voxels, st.liquid_cells,
+                  st.pressure_iterations, st.viscosity_iterations, st.max_speed, ms.back(), cpu.back());
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double cpu_total = process_cpu() - w0;
@@ -319,7 +201,7 @@ int main(int argc, char** argv) {
                 "active", "cells", "p_it", "vmax", "ms");
     std::vector<double> ms;
     std::vector<engine::StepStats> history;
-    if (engine_only) return run_engine_only(problem, liquid, q, every, layers, where);
+    if (engine_only) return run_engine_only(problem, liquid, q, every, layers);
     planner::LoopOptions options;
     options.on_frame = [&](int, const engine::Frame& f) {
       ms.push_back(1e3 * f.stats.seconds);

@@ -39,8 +39,6 @@ struct StepStats {
   double viscosity_residual = 0;    // kViscosity: max final relative residual over substeps
   std::size_t stuck_particles = 0;  // push-out found no solid normal (deep inside a solid)
   double max_speed = 0;             // m/s, particles, at the start of the last substep
-  double max_grid_speed = 0;        // m/s, the CFL split's bound of the transferred grid
-                                    // velocity the particles sample, in the last substep
   double max_solid_speed = 0;       // m/s, bound of any solid's surface speed in this step
                                     // (kernels::max_surface_speed); enters the CFL limit
   std::array<double, kNodeCount> node_seconds{};  // wall time per node, summed over substeps

@@ -109,10 +109,7 @@ struct Simulator::Graph {
   std::mutex error_mutex;
   std::exception_ptr sink_error;
 
-  // The substep being run: run_substep sets where it starts (t, of the step's T) before
-  // the graph is started; split_substep (at the gravity node, once P2G has run) its dt.
-  double t = 0, T = 0;
-  const std::vector<kernels::RigidMotion>* motions = nullptr;
+  // The substep being run (set by run_substep before the graph is started).
   double dt = 0;
   int substep = 0;
   kernels::SolidSet solids;        // at the end of the substep: push-out
@@ -150,31 +147,6 @@ void wait_for_steps(flow::graph& g) {
 
 std::span<const float> floats(const std::vector<Vec3f>& v) {
   return {reinterpret_cast<const float*>(v.data()), v.size() * 3};
-}
-
-// An upper bound of the transferred grid velocity's magnitude wherever the particles
-// sample it: each component of the trilinear interpolant is a convex combination of face
-// values, and the faces without P2G weight hold means of weighted ones (P2G's two-layer
-// extrapolation), so |u(x)| <= sqrt(sum_a max |u_a|^2) over the faces with weight > 0.
-// (The max of floats is exact: the bound does not depend on the thread count.)
-double transferred_speed_bound(const kernels::FaceArrays& u, const kernels::FaceArrays& weight, bool threaded) {
-  double s2 = 0;
-  for (std::size_t a = 0; a < 3; ++a) {
-    const std::vector<float>& ua = u[a];
-    const std::vector<float>& wa = weight[a];
-    auto body = [&](std::size_t b, std::size_t e, float acc) {
-      for (std::size_t i = b; i < e; ++i)
-        if (wa[i] > 0) acc = std::max(acc, std::abs(ua[i]));
-      return acc;
-    };
-    const float m = threaded ? tbb::parallel_reduce(
-                                   tbb::blocked_range<std::size_t>(0, ua.size(), 1 << 14), 0.0f,
-                                   [&](const tbb::blocked_range<std::size_t>& r, float acc) { return body(r.begin(), r.end(), acc); },
-                                   [](float x, float y) { return std::max(x, y); })
-                             : body(0, ua.size(), 0.0f);
-    s2 += static_cast<double>(m) * m;
-  }
-  return std::sqrt(s2);
 }
 
 }  // namespace
@@ -255,7 +227,6 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
                  graph_->substep, thr);
   });
   auto* gravity = make(Node::kGravity, [this, &S, &m, thr] {
-    split_substep();
     const double dt = graph_->dt;
     for (std::size_t a = 0; a < 3; ++a) {
       const float dv = static_cast<float>(m.gravity[static_cast<Eigen::Index>(a)] * dt);
@@ -411,11 +382,9 @@ void Simulator::flush() {
   if (e) std::rethrow_exception(e);
 }
 
-void Simulator::run_substep(double t, const std::vector<kernels::RigidMotion>& motions) {
+void Simulator::run_substep(double dt, double s_begin, double s_end, const std::vector<kernels::RigidMotion>& motions) {
   Graph& G = *graph_;
-  G.t = t;
-  G.T = model_->step_dt;
-  G.motions = &motions;
+  G.dt = dt;
   G.solids.walls.enabled = model_->domain.has_value();
   if (model_->domain) {
     G.solids.walls.lo = model_->domain->min();
@@ -423,8 +392,10 @@ void Simulator::run_substep(double t, const std::vector<kernels::RigidMotion>& m
   }
   G.solids.solids.clear();
   G.solids_begin = G.solids;
-  for (std::size_t k = 0; k < motions.size(); ++k)
-    G.solids_begin.solids.push_back(kernels::SolidInstance::make(*model_->solids[k].level_set, motions[k], t / G.T));
+  for (std::size_t k = 0; k < motions.size(); ++k) {
+    G.solids.solids.push_back(kernels::SolidInstance::make(*model_->solids[k].level_set, motions[k], s_end));
+    G.solids_begin.solids.push_back(kernels::SolidInstance::make(*model_->solids[k].level_set, motions[k], s_begin));
+  }
   G.nodes.front()->try_put(flow::continue_msg());
   try {
     wait_for_steps(G.steps);
@@ -434,39 +405,6 @@ void Simulator::run_substep(double t, const std::vector<kernels::RigidMotion>& m
   }
   G.stats->active_voxels = std::max(G.stats->active_voxels, state_.topology.active_voxels());
   G.stats->blocks = std::max(G.stats->blocks, state_.topology.num_blocks());
-}
-
-// The CFL split, decided inside the substep once P2G has run (the topology, P2G, the
-// liquid level set and the solid fractions do not depend on dt): advection moves a
-// particle by dt times the grid's time-centred velocity at its RK2 midpoint, not by the
-// particle's own velocity, and FLIP particles carry noise that the P2G average removes
-// (in the paper bottle before the pour, particles near the walls at 0.7-1 m/s sampled a
-// grid below 0.69 m/s, the one-substep limit, and split two steps in three). The bound is
-// the transferred field's (transferred_speed_bound) and the solids' surface speed; the
-// gravity term adds a whole substep's gain where the midpoint sees half of it, which
-// leaves room for the projection's change. What advection then does is measured, not
-// assumed: count_cfl_overruns (faults.h).
-void Simulator::split_substep() {
-  Graph& G = *graph_;
-  const FluidModel& m = *model_;
-  StepStats& st = *G.stats;
-  const double h = m.voxel_size, T = G.T, t = G.t;
-  st.max_grid_speed = transferred_speed_bound(state_.u_old, state_.weight, m.threaded);
-  const double vmax = std::max(st.max_grid_speed, st.max_solid_speed);
-  // Largest dt with (vmax + |g| dt) dt <= cfl h: gravity's gain within the substep counts.
-  const double g = m.gravity.norm(), d = m.cfl * h;
-  const double limit = (vmax > 0 || g > 0) ? 2 * d / (vmax + std::sqrt(vmax * vmax + 4 * g * d)) : T;
-  double dt = T - t;
-  if (limit < dt) dt = (t + 2 * limit >= T) ? 0.5 * (T - t) : limit;
-  // The last substep allowed must finish the step.
-  DECANT_CHECK(G.substep + 1 < m.max_substeps || dt >= (T - t) * (1 - 1e-12), "liquid simulation: step ", st.step,
-               ", kernel 'advect' (CFL split): needs more than ", m.max_substeps, " substeps (max grid speed ",
-               st.max_grid_speed, " m/s, max particle speed ", st.max_speed, " m/s, max solid speed ",
-               st.max_solid_speed, " m/s, at CFL ", m.cfl, ")");
-  G.dt = dt;
-  for (std::size_t k = 0; k < G.motions->size(); ++k)
-    G.solids.solids.push_back(
-        kernels::SolidInstance::make(*m.solids[k].level_set, (*G.motions)[k], std::min(1.0, (t + dt) / T)));
 }
 
 const StepStats& Simulator::step() {
@@ -518,20 +456,31 @@ const StepStats& Simulator::step() {
   double t = 0;
   st.min_substep_dt = T;
   while (t < T * (1 - 1e-12)) {
-    // The particles' speed (reported; the split itself bounds the grid's, split_substep).
+    // CFL: the fastest particle moves at most model.cfl voxels per substep (the max of
+    // floats is exact, so the split does not depend on the thread count).
+    const std::size_t n = state_.velocity.size();
     const float vmax2 = tbb::parallel_reduce(
-        tbb::blocked_range<std::size_t>(0, state_.velocity.size(), 4096), 0.0f,
+        tbb::blocked_range<std::size_t>(0, n, 4096), 0.0f,
         [&](const tbb::blocked_range<std::size_t>& r, float acc) {
           for (std::size_t i = r.begin(); i < r.end(); ++i) acc = std::max(acc, kernels::dot(state_.velocity[i], state_.velocity[i]));
           return acc;
         },
         [](float a, float b) { return std::max(a, b); });
     st.max_speed = std::sqrt(static_cast<double>(vmax2));
+    const double vmax = std::max(st.max_speed, st.max_solid_speed);
+    // Largest dt with (vmax + |g| dt) dt <= cfl h: gravity's gain within the substep counts.
+    const double g = m.gravity.norm(), d = m.cfl * h;
+    const double limit = (vmax > 0 || g > 0) ? 2 * d / (vmax + std::sqrt(vmax * vmax + 4 * g * d)) : T;
+    double dt = T - t;
+    if (limit < dt) dt = (t + 2 * limit >= T) ? 0.5 * (T - t) : limit;
+    DECANT_CHECK(st.substeps < m.max_substeps, "liquid simulation: step ", st.step, ", kernel 'advect' (CFL split): needs more than ",
+                 m.max_substeps, " substeps (max particle speed ", st.max_speed, " m/s, max solid speed ",
+                 st.max_solid_speed, " m/s, at CFL ", m.cfl, ")");
     G.substep = st.substeps;
-    run_substep(t, motions);
-    st.min_substep_dt = std::min(st.min_substep_dt, G.dt);
+    run_substep(dt, t / T, (t + dt) / T, motions);
+    st.min_substep_dt = std::min(st.min_substep_dt, dt);
     ++st.substeps;
-    t += G.dt;
+    t += dt;
   }
   for (std::size_t k = 0; k < m.solids.size(); ++k) {
     state_.solid_pose[k] = motions[k].end;

@@ -81,8 +81,7 @@ class Simulator {
 
  private:
   struct Graph;
-  void run_substep(double t, const std::vector<kernels::RigidMotion>& motions);
-  void split_substep();
+  void run_substep(double dt, double s_begin, double s_end, const std::vector<kernels::RigidMotion>& motions);
   std::shared_ptr<const FluidModel> model_;
   FluidState state_;
   std::vector<std::optional<kernels::Pose>> next_pose_;
