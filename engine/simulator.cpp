@@ -116,6 +116,10 @@ struct Simulator::Graph {
   kernels::SolidSet solids_begin;  // at its start, where the particles are: the pressure's solids
   StepStats* stats = nullptr;
   std::array<bool, 3> warned{};  // a fault kind already reported in this pass (faults.h)
+  // NaN/Inf values found in this substep: nodes that run side by side (solid fractions,
+  // particle-to-grid, liquid level set) count here, not into *stats (ThreadSanitizer found
+  // the plain += on StepStats::non_finite racing); run_substep adds it to *stats.
+  std::atomic<std::size_t> non_finite{0};
 };
 
 namespace {
@@ -123,12 +127,12 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 template <class T>
-void check_finite(std::span<const T> v, const char* what, Node node, StepStats& st, int substep,
-                  bool threaded) {
+void check_finite(std::span<const T> v, const char* what, Node node, std::atomic<std::size_t>& count,
+                  long step, int substep, bool threaded) {
   const std::size_t bad = kernels::count_non_finite(v, threaded);
-  st.non_finite += bad;
+  count.fetch_add(bad, std::memory_order_relaxed);
   if (bad > 0)
-    fail("liquid simulation: step ", st.step, " substep ", substep + 1, ", kernel '", node_name(node), "': ", bad,
+    fail("liquid simulation: step ", step, " substep ", substep + 1, ", kernel '", node_name(node), "': ", bad,
          " non-finite value(s) in ", what);
 }
 // Runs the graph to completion; rethrows a node's exception after resetting the graph:
@@ -159,7 +163,15 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
   DECANT_CHECK(state_.velocity.size() == state_.position.size() && state_.id.size() == state_.position.size(),
                "Simulator: particle arrays differ in size: ", state_.position.size(), " positions, ",
                state_.velocity.size(), " velocities, ", state_.id.size(), " ids");
-  check_finite(floats(state_.position), "initial positions", Node::kTopology, state_.stats, 0, true);
+  {
+    std::atomic<std::size_t> bad{0};
+    try {
+      check_finite(floats(state_.position), "initial positions", Node::kTopology, bad, state_.stats.step, 0, true);
+    } catch (...) {
+      state_.stats.non_finite += bad.load();
+      throw;
+    }
+  }
   if (state_.solid_pose.size() != m.solids.size()) {
     state_.solid_pose.clear();
     for (const SolidModel& sm : m.solids) state_.solid_pose.push_back(sm.poses.front());
@@ -185,8 +197,8 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
   };
   auto faces_finite = [this, thr](const kernels::FaceArrays& f, const char* what, Node node) {
     for (int a = 0; a < 3; ++a)
-      check_finite(std::span<const float>(f[static_cast<std::size_t>(a)]), what, node, *graph_->stats,
-                   graph_->substep, thr);
+      check_finite(std::span<const float>(f[static_cast<std::size_t>(a)]), what, node, graph_->non_finite,
+                   graph_->stats->step, graph_->substep, thr);
   };
 
   auto* topology = make(Node::kTopology, [&S, &m, h, thr] {
@@ -223,8 +235,8 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
   });
   auto* level_set = make(Node::kLiquidLevelSet, [this, &S, &m, h, thr] {
     kernels::liquid_level_set(S.topology, h, S.bins, m.particle_radius * h, S.phi, thr);
-    check_finite(std::span<const float>(S.phi), "liquid level set", Node::kLiquidLevelSet, *graph_->stats,
-                 graph_->substep, thr);
+    check_finite(std::span<const float>(S.phi), "liquid level set", Node::kLiquidLevelSet, graph_->non_finite,
+                 graph_->stats->step, graph_->substep, thr);
   });
   auto* gravity = make(Node::kGravity, [this, &S, &m, thr] {
     const double dt = graph_->dt;
@@ -282,8 +294,8 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     // kernels/transfer.h): FLIP's delta is not defined at closed faces.
     kernels::grid_to_particles(S.topology, h, S.bins, S.u, S.u_old, static_cast<float>(m.flip_ratio), S.position,
                                S.velocity, S.grid_velocity, thr, &S.solid_boundary);
-    check_finite(floats(S.velocity), "particle velocities", Node::kGridToParticles, *graph_->stats, graph_->substep,
-                 thr);
+    check_finite(floats(S.velocity), "particle velocities", Node::kGridToParticles, graph_->non_finite,
+                 graph_->stats->step, graph_->substep, thr);
   });
   auto* advect = make(Node::kAdvect, [this, &S, &m, h, thr] {
     S.previous_position.resize(S.position.size());
@@ -294,14 +306,16 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     // (u_old is not read after G2P).
     kernels::set_solid_faces(S.solid_boundary, S.u_solid, S.u_old, thr);
     kernels::advect_rk2(S.topology, h, S.u, S.u_old, graph_->dt, S.bins, S.grid_velocity, S.position, thr);
-    check_finite(floats(S.position), "particle positions", Node::kAdvect, *graph_->stats, graph_->substep, thr);
+    check_finite(floats(S.position), "particle positions", Node::kAdvect, graph_->non_finite, graph_->stats->step,
+                 graph_->substep, thr);
     count_cfl_overruns(S.position, S.previous_position, h, m.cfl, *graph_->stats, thr);
   });
   auto* push = make(Node::kPushOut, [this, &S, &m, h, thr] {
     graph_->stats->stuck_particles +=
         kernels::push_out_of_solids(graph_->solids, m.push_out_margin * h, S.position, S.velocity, thr,
                                     S.previous_position, 0.25 * h, &graph_->solids_begin);
-    check_finite(floats(S.position), "particle positions", Node::kPushOut, *graph_->stats, graph_->substep, thr);
+    check_finite(floats(S.position), "particle positions", Node::kPushOut, graph_->non_finite, graph_->stats->step,
+                 graph_->substep, thr);
     count_escaped(S.position, m.domain, h, *graph_->stats, thr);
   });
 
@@ -396,13 +410,16 @@ void Simulator::run_substep(double dt, double s_begin, double s_end, const std::
     G.solids.solids.push_back(kernels::SolidInstance::make(*model_->solids[k].level_set, motions[k], s_end));
     G.solids_begin.solids.push_back(kernels::SolidInstance::make(*model_->solids[k].level_set, motions[k], s_begin));
   }
+  G.non_finite.store(0);
   G.nodes.front()->try_put(flow::continue_msg());
   try {
     wait_for_steps(G.steps);
   } catch (...) {
+    G.stats->non_finite += G.non_finite.exchange(0);
     state_.stats = *G.stats;  // the failed step's counts (faults.h) stay readable
     throw;
   }
+  G.stats->non_finite += G.non_finite.exchange(0);
   G.stats->active_voxels = std::max(G.stats->active_voxels, state_.topology.active_voxels());
   G.stats->blocks = std::max(G.stats->blocks, state_.topology.num_blocks());
 }
