@@ -13,17 +13,14 @@
 #include "kernels/error.h"
 #include "kernels/level_set.h"
 #include "kernels/seed.h"
+#include "tests/engine/test_support.h"
 
 using namespace decant;
 using namespace decant::engine;
 using kernels::Vec3f;
+using test_support::seed_box;
 
 namespace {
-
-std::vector<Vec3f> seed_box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double h) {
-  const Eigen::AlignedBox3d b(lo, hi);
-  return kernels::seed_particles([&](const Eigen::Vector3d& x) { return kernels::sdf::box(x, lo, hi); }, b, h);
-}
 
 std::shared_ptr<FluidModel> small_model() {
   auto model = std::make_shared<FluidModel>();

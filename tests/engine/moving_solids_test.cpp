@@ -9,6 +9,7 @@
 #include "kernels/level_set.h"
 #include "kernels/seed.h"
 #include "kernels/solids.h"
+#include "tests/engine/test_support.h"
 
 using namespace decant;
 using namespace decant::engine;
@@ -24,18 +25,7 @@ kernels::Pose pose(double angle, const Eigen::Vector3d& axis, const Eigen::Vecto
 }
 
 double solid_phi(const FluidModel& m, const FluidState& s, const Vec3f& x) {
-  kernels::SolidSet set;
-  set.walls.enabled = m.domain.has_value();
-  if (m.domain) {
-    set.walls.lo = m.domain->min();
-    set.walls.hi = m.domain->max();
-  }
-  for (std::size_t k = 0; k < m.solids.size(); ++k) {
-    kernels::RigidMotion rm;
-    rm.begin = rm.end = s.solid_pose[k];
-    set.solids.push_back(kernels::SolidInstance::make(*m.solids[k].level_set, rm, 1.0));
-  }
-  return kernels::sample_solids(set, Eigen::Vector3d(x.x, x.y, x.z), false).phi;
+  return test_support::solid_phi(test_support::solids_at(m, s), x);
 }
 
 }  // namespace

@@ -17,17 +17,14 @@
 #include "kernels/level_set.h"
 #include "kernels/seed.h"
 #include "kernels/solids.h"
+#include "tests/engine/test_support.h"
 
 using namespace decant;
 using namespace decant::engine;
 using kernels::Vec3f;
+using test_support::seed_box;
 
 namespace {
-
-std::vector<Vec3f> seed_box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double h) {
-  const Eigen::AlignedBox3d b(lo, hi);
-  return kernels::seed_particles([&](const Eigen::Vector3d& x) { return kernels::sdf::box(x, lo, hi); }, b, h);
-}
 
 double max_speed(const FluidState& s) {
   double m = 0;
@@ -43,20 +40,9 @@ Eigen::Vector3d centre_of_mass(const FluidState& s) {
 
 // Solid distance of every particle at the state's current solid poses and walls.
 double min_solid_distance(const FluidModel& m, const FluidState& s) {
-  kernels::SolidSet set;
-  set.walls.enabled = m.domain.has_value();
-  if (m.domain) {
-    set.walls.lo = m.domain->min();
-    set.walls.hi = m.domain->max();
-  }
-  for (std::size_t k = 0; k < m.solids.size(); ++k) {
-    kernels::RigidMotion rm;
-    rm.begin = rm.end = s.solid_pose[k];
-    set.solids.push_back(kernels::SolidInstance::make(*m.solids[k].level_set, rm, 1.0));
-  }
+  const kernels::SolidSet set = test_support::solids_at(m, s);
   double d = std::numeric_limits<double>::infinity();
-  for (const Vec3f& x : s.position)
-    d = std::min(d, kernels::sample_solids(set, Eigen::Vector3d(x.x, x.y, x.z), false).phi);
+  for (const Vec3f& x : s.position) d = std::min(d, test_support::solid_phi(set, x));
   return d;
 }
 
