@@ -53,6 +53,7 @@ nlohmann::json iteration_to_json(const planner::LoopIteration& it) {
   if (it.k >= 3) {  // the acceptance rule of planner/planning_loop.h (replayed on --resume, not read back)
     j["start_k"] = it.start_k;
     j["trust_weight"] = number(it.trust_weight);
+    j["accept_bar"] = number(it.accept_bar);
     j["accepted"] = it.accepted;
   }
   j["outcome"] = it.simulated ? outcome_to_json(it.pass.outcome) : nlohmann::json();

@@ -8,6 +8,9 @@
 //    "iterations": [{"k": 1,
 //                    "energies": {"smooth": …, "obs_static": …, "orient": …, "guide": …},
 //                    "delta_q": rad (RMS over rows),
+//                    k ≥ 3 only (planner/acceptance.h; replayed on --resume, not read back):
+//                    "start_k": k, "trust_weight": w, "accept_bar": least fraction in the
+//                    target it needed (best accepted − tolerance), "accepted": bool,
 //                    "outcome": {"in_target", "in_source", "spilled", "particles"} | null,
 //                    "seconds": {"simulate", "analyse", "optimize", "wall"},
 //                    "busy_cores": CPU seconds / wall seconds,

@@ -668,7 +668,8 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
     const std::string p = "/planner";
     if (r.object(*pl, p)) {
       r.known_fields(*pl, p, {"hint_weight_pass1", "hint_weight_pass2", "window", "fit_epsilon",
-                              "max_iterations", "stop_epsilon", "safety_margin", "trust_weight", "guide_weight", "pour_tilt",
+                              "max_iterations", "stop_epsilon", "safety_margin", "trust_weight", "guide_weight",
+                              "accept_tolerance", "pour_tilt",
                               "end_tilt", "tilt_weight", "hold_weight", "spill_tilt", "spill_radius",
                               "spill_weight"});
       auto& q = sc.planner;
@@ -683,6 +684,9 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
       q.safety_margin = r.number(*pl, p, "safety_margin", q.safety_margin, non_negative, "a margin >= 0 (m)");
       q.trust_weight = r.number(*pl, p, "trust_weight", q.trust_weight, non_negative, "a weight w >= 0 (1/rad²)");
       q.guide_weight = r.number(*pl, p, "guide_weight", q.guide_weight, positive, "a weight w > 0 (1/m)");
+      q.accept_tolerance = r.number(*pl, p, "accept_tolerance", q.accept_tolerance,
+                                    [](double v) { return v >= 0 && v < 1; },
+                                    "a fraction of the particles in [0, 1)");
       const auto open_tilt = [](double v) { return v > 0 && v < 3.14159265358979323846; };
       const auto closed_tilt = [](double v) { return v >= 0 && v <= 3.14159265358979323846; };
       q.pour_tilt = r.number(*pl, p, "pour_tilt", q.pour_tilt, open_tilt,
@@ -810,7 +814,7 @@ std::string describe_scene(const Scene& s) {
   j["planner"] = {{"hint_weight_pass1", s.planner.hint_weight_pass1}, {"hint_weight_pass2", s.planner.hint_weight_pass2},
                   {"window", s.planner.window}, {"fit_epsilon", s.planner.fit_epsilon},
                   {"max_iterations", s.planner.max_iterations}, {"stop_epsilon", s.planner.stop_epsilon}, {"trust_weight", s.planner.trust_weight},
-                  {"guide_weight", s.planner.guide_weight},
+                  {"guide_weight", s.planner.guide_weight}, {"accept_tolerance", s.planner.accept_tolerance},
                   {"safety_margin", s.planner.safety_margin}, {"pour_tilt", s.planner.pour_tilt},
                   {"end_tilt", s.planner.end_tilt}, {"tilt_weight", s.planner.tilt_weight},
                   {"hold_weight", s.planner.hold_weight}, {"spill_tilt", s.planner.spill_tilt},

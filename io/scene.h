@@ -125,9 +125,10 @@ struct PlannerSpec {
   int max_iterations = 10;         // refinement iterations of Algorithm 1
   double stop_epsilon = 1e-3;      // stop when ‖Q_C(k-1) − Q_C(k)‖ < this (rad)
   double safety_margin = 0.01;     // ε of c_obs (m)
-  double trust_weight = 0.0;       // w of c_trust around the accepted iterate in refinement (planner/energies/trust_region.h,
-                                   // planner/planning_loop.h); 0: the paper
+  double trust_weight = 0.0;       // w of c_trust = w/2 · mean over rows of ‖q_i − q^acc_i‖² around the accepted iterate
+                                   // in refinement (planner/energies/trust_region.h, planner/acceptance.h); 0: the paper
   double guide_weight = 1000.0;    // w of c_guide* = w · mean miss distance (planner/energies/guidance.h)
+  double accept_tolerance = 0.005; // τ of the acceptance rule, a fraction of the particles (planner/acceptance.h)
   // The pour (planner/energies/tilt.h; tilt = angle of the container axis from up, rad).
   // Defaults: the paper (horizontal at P, phase 2 free, no spill guard).
   double pour_tilt = 1.5707963267948966;  // c_orient's tilt at P, (0, π)

@@ -17,4 +17,4 @@ target_link_libraries(decant_planner
 target_sources(decant_planner PRIVATE
   problem.cpp energies/trajectory_kinematics.cpp energies/smooth.cpp energies/trust_region.cpp energies/obstacle.cpp
   energies/pouring.cpp energies/tilt.cpp energies/constraints.cpp nlopt_adapter.cpp optimizer.cpp
-  initialization.cpp energies/guidance.cpp planning_loop.cpp hint_target.cpp)
+  initialization.cpp energies/guidance.cpp acceptance.cpp planning_loop.cpp hint_target.cpp)

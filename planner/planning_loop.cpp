@@ -13,6 +13,7 @@
 
 #include "kernels/error.h"
 #include "kernels/process_time.h"
+#include "planner/acceptance.h"
 #include "planner/energies/guidance.h"
 
 namespace decant::planner {
@@ -33,27 +34,7 @@ class SharedEnergy final : public Energy {
   std::shared_ptr<const Energy> e_;
 };
 
-// The loop's state between iterations: the accepted iterate and the trust weight.
-struct Accepted {
-  Trajectory q;
-  double in_target = 0;
-  int k = 2;
-  double trust = 0;
-};
-
-// The acceptance rule of planning_loop.h for a simulated step `it` started from `acc`.
-// Returns whether it is accepted, updating `acc` (its streamlines are the caller's).
-bool accept_step(const LoopOptions& o, Accepted& acc, const LoopIteration& it) {
-  if (o.trust_weight <= 0 || it.pass.outcome.in_target >= acc.in_target) {
-    acc.q = it.trajectory;
-    acc.in_target = it.pass.outcome.in_target;
-    acc.k = it.k;
-    acc.trust = std::max(o.trust_weight, 0.5 * acc.trust);
-    return true;
-  }
-  acc.trust *= 4.0;
-  return false;
-}
+AcceptanceRule acceptance_rule(const LoopOptions& o) { return {o.trust_weight, o.accept_tolerance}; }
 
 bool cancel_requested(const LoopOptions& o) {
   return (o.cancel && o.cancel->load()) || (o.cancel_requested && o.cancel_requested());
@@ -66,6 +47,14 @@ double seconds_since(Clock::time_point t0) {
 using kernels::process_cpu_seconds;
 
 }  // namespace
+
+const LoopIteration* best_simulated_iteration(const std::vector<LoopIteration>& iterations) {
+  const LoopIteration* best = nullptr;
+  for (const LoopIteration& it : iterations)
+    if (it.simulated && it.solve.feasible && (!best || it.pass.outcome.in_target > best->pass.outcome.in_target))
+      best = &it;
+  return best;
+}
 
 double trajectory_distance(const Trajectory& a, const Trajectory& b) {
   DECANT_CHECK(a.q.rows() == b.q.rows() && a.q.cols() == b.q.cols(), "trajectories differ in size: ",
@@ -213,8 +202,8 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
   std::shared_ptr<GuidanceEnergy> guide = new_guide();  // the accepted iterate's streamlines
   // The optimizer polls the same flag as the simulation steps (between evaluations).
   const std::function<bool()> cancelled = [&options] { return cancel_requested(options); };
-  Accepted acc;
-  acc.trust = options.trust_weight;
+  const AcceptanceRule rule = acceptance_rule(options);
+  AcceptedIterate acc;
   int first_k = 3;
 
   if (resume && resume->size() >= 2) {
@@ -225,12 +214,12 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     // Replay the acceptance decisions (they depend only on the recorded outcomes).
     for (LoopIteration& it : out.iterations)
       if (it.k == 2) {
-        acc.q = it.trajectory;
-        acc.in_target = it.pass.outcome.in_target;
+        acc = accept_initialization(rule, it.trajectory, it.pass.outcome.in_target);
       } else if (it.k >= 3) {
         it.start_k = acc.k;
         it.trust_weight = acc.trust;
-        it.accepted = accept_step(options, acc, it);
+        it.accept_bar = acceptance_bar(rule, acc);
+        it.accepted = it.solve.feasible && accept_step(rule, acc, it.k, it.trajectory, it.pass.outcome.in_target);
       }
     first_k = last.k + 1;
     out.final_outcome = last.pass.outcome;
@@ -283,8 +272,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     it.simulated = true;
     it.wall_seconds = it.optimize_seconds + seconds_since(tw);
     it.busy_cores = (process_cpu_seconds() - cpu) / std::max(1e-9, seconds_since(tw));
-    acc.q = init.q_c2;
-    acc.in_target = it.pass.outcome.in_target;
+    acc = accept_initialization(rule, init.q_c2, it.pass.outcome.in_target);
     emit(std::move(it));
   }
 
@@ -317,12 +305,13 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     it.wall_seconds = seconds_since(tw);
     it.busy_cores = (process_cpu_seconds() - cpu) / std::max(1e-9, it.wall_seconds);
     const bool feasible = solved.record.feasible;
-    it.accepted = feasible && accept_step(options, acc, it);
+    it.accept_bar = acceptance_bar(rule, acc);
+    it.accepted = feasible && accept_step(rule, acc, k, it.trajectory, it.pass.outcome.in_target);
     if (it.accepted) guide = std::move(next_guide);
     if (!it.accepted)
-      spdlog::info("plan: iteration {} rejected ({:.1f}% in the target against iteration {}'s {:.1f}%); "
-                   "retrying from iteration {} with trust weight {}",
-                   k, 100 * it.pass.outcome.in_target, acc.k, 100 * acc.in_target, acc.k, acc.trust);
+      spdlog::info("plan: iteration {} rejected ({:.2f}% in the target, below the bar of {:.2f}%: the best "
+                   "accepted {:.2f}% less the tolerance); retrying from iteration {} with trust weight {}",
+                   k, 100 * it.pass.outcome.in_target, 100 * it.accept_bar, 100 * acc.best, acc.k, acc.trust);
     const double dq = it.delta_q;
     emit(std::move(it));
     if (!feasible) {
@@ -335,25 +324,20 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
       break;
     }
   }
-  out.final_trajectory = out.iterations.back().trajectory;
-  out.final_outcome = out.iterations.back().pass.outcome;
   // The plan hands back the best trajectory it simulated (most liquid in the target), not
   // merely the last: c_guide*'s rigid-curve model can lead an iteration astray (it does not
   // see liquid that stops pouring), and a run must never return a pour worse than one it had.
-  {
-    const LoopIteration* best = nullptr;
-    for (const LoopIteration& it : out.iterations)
-      if (it.simulated && it.solve.feasible && (!best || it.pass.outcome.in_target > best->pass.outcome.in_target))
-        best = &it;
-    if (best && best->pass.outcome.in_target > out.final_outcome.in_target) {
-      spdlog::info("plan: the final trajectory is iteration {}'s ({:.1f}% in the target; the last iteration's {:.1f}%)",
-                   best->k, 100 * best->pass.outcome.in_target, 100 * out.final_outcome.in_target);
-      out.final_trajectory = best->trajectory;
-      out.final_outcome = best->pass.outcome;
-      out.final_k = best->k;
-    } else if (!out.iterations.empty()) {
-      out.final_k = out.iterations.back().k;
-    }
+  if (const LoopIteration* best = best_simulated_iteration(out.iterations)) {
+    if (best != &out.iterations.back())
+      spdlog::info("plan: the final trajectory is iteration {}'s ({:.2f}% in the target; the last iteration's {:.2f}%)",
+                   best->k, 100 * best->pass.outcome.in_target, 100 * out.iterations.back().pass.outcome.in_target);
+    out.final_trajectory = best->trajectory;
+    out.final_outcome = best->pass.outcome;
+    out.final_k = best->k;
+  } else if (!out.iterations.empty()) {  // nothing feasible was simulated
+    out.final_trajectory = out.iterations.back().trajectory;
+    out.final_outcome = out.iterations.back().pass.outcome;
+    out.final_k = out.iterations.back().k;
   }
   if (out.infeasible.empty()) out.feasible = true;
   out.seconds = seconds_since(t_start);

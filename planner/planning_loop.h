@@ -16,17 +16,17 @@
 // then simulates its result Q_Ck for its outcome (and the next iteration's streamlines).
 // The loop stops when ‖Q_C(k−1) − Q_Ck‖ < stop_delta or after max_iterations.
 //
-// Accepting a step (not in the paper; on when trust_weight > 0). c_guide* models the liquid
-// well only near the simulated trajectory, so a refinement step can land less liquid than
-// the trajectory it started from (measured: bundled cup 97.4% → 96.8% → 92.7%). As in a
-// trust-region method, a step is accepted only if its simulation lands at least as much
-// liquid in the target as the accepted iterate; then the next iteration starts from it
-// (with its streamlines) and the trust weight relaxes (halved, down to trust_weight).
-// A step that lands less is rejected: the next iteration starts again from the accepted
-// iterate with the same streamlines and 4× the trust weight, i.e. a shorter step in the
-// same model. So the accepted outcomes never decrease, and repeated rejections shrink ΔQ
-// until the loop stops on stop_delta. ΔQ is measured from the iterate the step started at.
-// With trust_weight = 0 every step is accepted (the paper's Algorithm 1).
+// Accepting a step (not in the paper; on when trust_weight > 0; planner/acceptance.h).
+// c_guide* models the liquid well only near the simulated trajectory, so a refinement step
+// can land less liquid than the trajectory it started from (measured: bundled cup 97.4% →
+// 96.8% → 92.7%). As in a trust-region method, a step is accepted only if its simulation
+// lands at least the best accepted outcome less a tolerance (accept_tolerance, a fraction
+// of the particles); then the next iteration starts from it (with its streamlines). A step
+// that lands less is rejected: the next iteration starts again from the accepted iterate
+// with the same streamlines and 4× the trust weight, i.e. a shorter step in the same
+// model; repeated rejections shrink ΔQ until the loop stops on stop_delta. ΔQ is measured
+// from the iterate the step started at. With trust_weight = 0 every step is accepted (the
+// paper's Algorithm 1).
 //
 // ‖ΔQ‖ is the root mean square over rows of the per-row joint distance (rad or m):
 // sqrt(Σ_i ‖q_i − q'_i‖² / N), so the threshold does not depend on N.
@@ -85,6 +85,9 @@ struct LoopOptions {
   // Weight of c_trust around the accepted iterate (energies/trust_region.h); 0: the paper's
   // loop (every iterate accepted, no trust region). > 0: the trust region adapts (@file).
   double trust_weight = 0.0;
+  // τ of the acceptance rule (planner/acceptance.h): a step is accepted if it lands at least
+  // the best accepted fraction in the target less τ. 0: the strict rule.
+  double accept_tolerance = 0.0;
   StreamlineParams streamline;     // K, ε; dt and gravity are taken from the setup
   const std::atomic<bool>* cancel = nullptr;              // polled every simulation step and
                                                           // every objective evaluation
@@ -119,6 +122,7 @@ struct LoopIteration {
   double busy_cores = 0;                // process CPU seconds / wall seconds
   int start_k = 0;                      // k ≥ 3: the accepted iterate the step started from
   double trust_weight = 0;              // k ≥ 3: the weight of c_trust used
+  double accept_bar = 0;                // k ≥ 3: the least fraction in the target it needed
   bool accepted = true;                 // k ≥ 3: the step was accepted (see @file)
   SolveRecord solve;                    // the optimization that produced Q_Ck
   Trajectory trajectory;                // Q_Ck
@@ -157,6 +161,11 @@ std::vector<kernels::Pose> container_poses(const PouringProblem& problem, const 
 PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const LoopOptions& options,
                 const std::function<void(const LoopIteration&)>& on_iteration = {},
                 const std::vector<LoopIteration>* resume = nullptr);
+
+// The final trajectory's iteration: the simulated iteration with a feasible solve that
+// landed the most liquid in the target, the earliest of equals (an accepted step within
+// the tolerance of the best is never chosen over it); nullptr if there is none.
+const LoopIteration* best_simulated_iteration(const std::vector<LoopIteration>& iterations);
 
 // ‖a − b‖ as defined above.
 double trajectory_distance(const Trajectory& a, const Trajectory& b);

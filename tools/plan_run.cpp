@@ -8,6 +8,7 @@
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "io/atomic_file.h"
@@ -116,6 +117,7 @@ int run_full_plan(const FullPlanOptions& options) {
   std::vector<nlohmann::json> resumed_json;
   std::vector<planner::LoopIteration> resumed;
   std::string scene_file = o.scene;
+  std::optional<double> recorded_tolerance;  // the interrupted run's acceptance tolerance
   if (o.resume) {
     std::ifstream in(dir / "plan.json");
     if (!in) fail("plan --resume: ", (dir / "plan.json").string(), " cannot be read (no run to resume there)");
@@ -132,6 +134,8 @@ int run_full_plan(const FullPlanOptions& options) {
       if (o.max_iterations < 0 && opt->contains("max_iterations") && (*opt)["max_iterations"].is_number_integer())
         o.max_iterations = (*opt)["max_iterations"].get<int>();
       if (opt->contains("frames") && (*opt)["frames"].is_boolean()) o.frames = o.frames && (*opt)["frames"].get<bool>();
+      if (opt->contains("accept_tolerance") && (*opt)["accept_tolerance"].is_number())
+        recorded_tolerance = (*opt)["accept_tolerance"].get<double>();
     }
     remove_stale_temporaries(dir);
     try {
@@ -174,6 +178,13 @@ int run_full_plan(const FullPlanOptions& options) {
 
   planner::LoopOptions lo = loop_options_from_scene(scene);
   if (o.max_iterations >= 0) lo.max_iterations = o.max_iterations;
+  // A resumed run replays the recorded acceptance decisions with the tolerance they were
+  // made with, even if the scene's has been edited since (the decisions would differ).
+  if (recorded_tolerance && *recorded_tolerance != lo.accept_tolerance) {
+    spdlog::warn("plan --resume: the run was started with /planner/accept_tolerance {}; the scene now says {}; "
+                 "continuing with {}", *recorded_tolerance, lo.accept_tolerance, *recorded_tolerance);
+    lo.accept_tolerance = *recorded_tolerance;
+  }
   std::atomic<bool>& interrupted = install_interrupt_flag();
   lo.cancel = &interrupted;
   Progress progress(!o.quiet);
@@ -312,7 +323,8 @@ int run_full_plan(const FullPlanOptions& options) {
     for (std::size_t i = 0; i < resumed_json.size() && i < j["iterations"].size(); ++i)
       j["iterations"][i] = resumed_json[i];  // keep the full records of resumed iterations
     j["scene"] = fs::absolute(scene.file).string();
-    j["options"] = {{"max_iterations", lo.max_iterations}, {"frames", o.frames}};
+    j["options"] = {{"max_iterations", lo.max_iterations}, {"frames", o.frames},
+                    {"trust_weight", lo.trust_weight}, {"accept_tolerance", lo.accept_tolerance}};
     io::write_text_atomically(dir / "plan.json", j.dump(1) + "\n");
   };
   partial.iterations = resumed;

@@ -50,25 +50,29 @@ PlanRun plan_scene(const std::string& scene_file, int max_iterations) {
   return run;
 }
 
-// The acceptance rule of planner/planning_loop.h, checked on a run's record: each step
-// starts from the last accepted iterate with the trust weight the rule gives, accepted
-// outcomes never decrease, and the final outcome is the best simulated one (≥ Q_C2's).
+// The acceptance rule of planner/acceptance.h, checked on a run's record: each step starts
+// from the last accepted iterate with the trust weight the rule gives, a step is accepted
+// exactly when it lands at least the best accepted outcome less the tolerance, accepted
+// outcomes stay within the tolerance of the best, and the final outcome is the best
+// simulated one (≥ Q_C2's).
 void expect_acceptance_rule(const PlanRun& run) {
   const auto& its = run.result.iterations;
   ASSERT_GE(its.size(), 2u);
+  const double tol = run.options.accept_tolerance;
   int start = 2;
-  double start_in = its[1].pass.outcome.in_target, trust = run.options.trust_weight, best = start_in;
+  double best_accepted = its[1].pass.outcome.in_target, trust = run.options.trust_weight, best = best_accepted;
   for (std::size_t n = 2; n < its.size(); ++n) {
     const planner::LoopIteration& it = its[n];
     SCOPED_TRACE("iteration " + std::to_string(it.k));
     EXPECT_EQ(it.start_k, start);
     EXPECT_DOUBLE_EQ(it.trust_weight, trust);
+    EXPECT_DOUBLE_EQ(it.accept_bar, best_accepted - tol);
     best = std::max(best, it.pass.outcome.in_target);
-    if (it.pass.outcome.in_target >= start_in) {
+    if (it.pass.outcome.in_target >= best_accepted - tol) {
       EXPECT_TRUE(it.accepted);
       start = it.k;
-      start_in = it.pass.outcome.in_target;
-      trust = std::max(run.options.trust_weight, 0.5 * trust);
+      if (it.pass.outcome.in_target >= best_accepted) trust = std::max(run.options.trust_weight, 0.5 * trust);
+      best_accepted = std::max(best_accepted, it.pass.outcome.in_target);
     } else {
       EXPECT_FALSE(it.accepted);
       trust *= 4.0;
@@ -76,6 +80,11 @@ void expect_acceptance_rule(const PlanRun& run) {
   }
   EXPECT_DOUBLE_EQ(run.result.final_outcome.in_target, best);
   EXPECT_GE(run.result.final_outcome.in_target, its[1].pass.outcome.in_target);
+  for (const auto& it : its)
+    if (it.simulated && it.pass.outcome.in_target == best) {
+      EXPECT_EQ(run.result.final_k, it.k);  // the first iteration that reached the best
+      break;
+    }
 }
 
 }  // namespace

@@ -205,6 +205,23 @@ TEST(Scene, AllProblemsAtOnce) {
   }
 }
 
+// The acceptance rule's tolerance (planner/acceptance.h): default 0.5% of the particles,
+// it reaches the loop's options, and a value outside [0, 1) is refused naming the field.
+TEST(Scene, AcceptToleranceDefaultReachesTheLoopAndRange) {
+  const io::Scene d = io::load_scene(write("accept_default.json", planning_scene()), quick());
+  EXPECT_DOUBLE_EQ(d.planner.accept_tolerance, 0.005);
+  const io::Scene s = io::load_scene(
+      write("accept_0.json", planning_scene("", R"(, "planner": {"accept_tolerance": 0.02, "trust_weight": 7})")),
+      quick());
+  const planner::LoopOptions lo = io::loop_options_from_scene(s);
+  EXPECT_DOUBLE_EQ(lo.accept_tolerance, 0.02);
+  EXPECT_DOUBLE_EQ(lo.trust_weight, 7.0);
+  expect_issue(write("accept_1.json", planning_scene("", R"(, "planner": {"accept_tolerance": 1})")),
+               "/planner/accept_tolerance", "a fraction of the particles in [0, 1)");
+  expect_issue(write("accept_neg.json", planning_scene("", R"(, "planner": {"accept_tolerance": -0.01})")),
+               "/planner/accept_tolerance", "a fraction of the particles in [0, 1)");
+}
+
 // The pour terms (planner/energies/tilt.h): defaults are the paper's (horizontal at P,
 // every extra weight 0); end_tilt follows pour_tilt unless given; each field reaches the
 // problem; out-of-range tilts are refused with the field's pointer.

@@ -4,6 +4,7 @@ decant_add_test_executable(decant_planner_tests
     streamline_analysis_test.cpp
     guidance_test.cpp
     planning_loop_test.cpp
+    acceptance_test.cpp
     robot_model_test.cpp
     collision_spheres_test.cpp
     vdb_distance_field_test.cpp

@@ -115,6 +115,28 @@ TEST(PlanningLoop, TrajectoryDistanceIsRmsOverRows) {
   EXPECT_EQ(trajectory_distance(a, a), 0.0);
 }
 
+// The final choice: the most liquid in the target among simulated iterations with a
+// feasible solve; the earliest of equals; an infeasible or unsimulated one never wins.
+TEST(PlanningLoop, BestSimulatedIterationIsTheMostLiquidOfTheFeasibleOnes) {
+  auto iteration = [](int k, bool simulated, bool feasible, double in_target) {
+    LoopIteration it;
+    it.k = k;
+    it.simulated = simulated;
+    it.solve.feasible = feasible;
+    it.pass.outcome.in_target = in_target;
+    return it;
+  };
+  std::vector<LoopIteration> its = {iteration(1, false, true, 0.0), iteration(2, true, true, 0.80),
+                                    iteration(3, true, true, 0.85), iteration(4, true, true, 0.84),
+                                    iteration(5, true, true, 0.85), iteration(6, true, false, 0.99)};
+  const LoopIteration* best = best_simulated_iteration(its);
+  ASSERT_NE(best, nullptr);
+  EXPECT_EQ(best->k, 3);  // 6 is infeasible, 5 only equals 3
+  its[0].pass.outcome.in_target = 1.0;  // iteration 1 is never simulated
+  EXPECT_EQ(best_simulated_iteration(its)->k, 3);
+  EXPECT_EQ(best_simulated_iteration({iteration(1, false, true, 0), iteration(2, true, false, 0.5)}), nullptr);
+}
+
 TEST(PlanningLoop, HeldStillKeepsTheLiquidInTheSource) {
   // Upright cup, no motion: every particle stays in the source cavity (the outcome's
   // classification is exact here: particles rest 2+ voxels from the cavity boundary).

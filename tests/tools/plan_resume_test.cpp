@@ -94,12 +94,13 @@ class PlanResumeSlow : public testing::Test {
   // Starts a run, sends `sig` once plan.json records two iterations (the initialization's
   // Q_C1 and Q_C2 with its simulation: the least --resume continues from), resumes it and
   // returns the final trajectory.
-  static std::string interrupt_and_resume(const std::string& name, int sig, int* interrupted_status) {
+  static std::string interrupt_and_resume(const std::string& name, int sig, int* interrupted_status,
+                                          std::size_t after = 2) {
     const fs::path out = root_ / name;
     const pid_t pid = spawn(plan_args(out));
     EXPECT_GT(pid, 0);
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(5);
-    while (completed(out) < 2 && std::chrono::steady_clock::now() < deadline) {
+    while (completed(out) < after && std::chrono::steady_clock::now() < deadline) {
       int status = 0;
       if (waitpid(pid, &status, WNOHANG) == pid) {  // ended before it could be interrupted
         *interrupted_status = status;
@@ -110,7 +111,7 @@ class PlanResumeSlow : public testing::Test {
     }
     kill(pid, sig);
     *interrupted_status = wait_status(pid);
-    EXPECT_GE(completed(out), 2u) << "the record of the completed iterations must survive the " << name;
+    EXPECT_GE(completed(out), after) << "the record of the completed iterations must survive the " << name;
     EXPECT_FALSE(fs::exists(out / "trajectory.csv")) << "no final trajectory from an interrupted run";
     const int code = run({"--threads", "2", "--quiet", "plan", "--resume", out.string()});
     EXPECT_EQ(code, reference_code_) << name << ": resume exit code";
@@ -142,6 +143,32 @@ TEST_F(PlanResumeSlow, SigkillThenResumeGivesTheUninterruptedTrajectory) {
   const std::string resumed = interrupt_and_resume("sigkill", SIGKILL, &status);
   EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "status " << status;
   EXPECT_TRUE(resumed == reference_) << "the resumed trajectory differs from the uninterrupted one";
+}
+
+// Stopped after the first refinement (iteration 3), so --resume must replay an acceptance
+// decision (planner/acceptance.h) from the recorded outcome, with the recorded tolerance:
+// the same final trajectory, and every refinement's start, trust weight, bar and decision
+// as the uninterrupted run recorded them.
+TEST_F(PlanResumeSlow, ResumeAfterARefinementReplaysTheAcceptanceDecisions) {
+  ASSERT_EQ(reference_code_, 0) << "the uninterrupted run failed";
+  int status = 0;
+  const std::string resumed = interrupt_and_resume("after_k3", SIGINT, &status, 3);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 130) << "status " << status;
+  EXPECT_TRUE(resumed == reference_) << "the resumed trajectory differs from the uninterrupted one";
+  const auto record = [](const fs::path& dir) {
+    std::ifstream in(dir / "plan.json");
+    return nlohmann::json::parse(in);
+  };
+  const nlohmann::json a = record(root_ / "reference"), b = record(root_ / "after_k3");
+  EXPECT_EQ(a["options"]["accept_tolerance"], b["options"]["accept_tolerance"]);
+  ASSERT_EQ(a["iterations"].size(), b["iterations"].size());
+  for (std::size_t i = 0; i < a["iterations"].size(); ++i) {
+    if (a["iterations"][i]["k"].get<int>() < 3) continue;
+    for (const char* f : {"start_k", "trust_weight", "accept_bar", "accepted"}) {
+      EXPECT_EQ(a["iterations"][i][f], b["iterations"][i][f]) << "iteration " << i + 1 << " " << f;
+    }
+  }
+  EXPECT_EQ(a["final"], b["final"]);
 }
 
 // The same scene, seed and thread count: the same bytes (determinism, issue 10).
