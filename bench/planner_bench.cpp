@@ -6,8 +6,12 @@
 //   build/bench/decant_planner_bench --benchmark_filter=Initialization
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <memory>
+#include <mutex>
 #include <random>
 
 #include "planner/energies/constraints.h"
@@ -16,7 +20,13 @@
 #include "planner/energies/obstacle.h"
 #include "planner/energies/pouring.h"
 #include "planner/energies/smooth.h"
+#include "engine/fluid_state.h"
+#include "engine/simulator.h"
+#include "io/scene.h"
+#include "io/scene_to_liquid.h"
 #include "io/scene_to_problem.h"
+#include "io/trajectory_io.h"
+#include "kernels/process_time.h"
 #include "planner/initialization.h"
 #include "planner/planning_loop.h"
 #include "tests/io/iiwa_problem.h"
@@ -249,7 +259,8 @@ void refinement_optimizer(planner::TrajectoryOptimizer& opt, const planner::Pour
                     : std::make_unique<planner::GuidanceEnergy>(1.0, planner::GuidanceEnergy::Scale::Sum);
   add_synthetic_terms(*guide, p, q, terms, 40);
   opt.add_energy(std::move(guide));
-  opt.add_energy(std::make_unique<planner::TrustRegionEnergy>(q.q, 100.0));
+  // The bundled scenes' trust weight, 100 per row (a mean over N rows: 100·N).
+  opt.add_energy(std::make_unique<planner::TrustRegionEnergy>(q.q, 100.0 * static_cast<double>(q.q.rows())));
 }
 void BM_RefinementEvaluation(benchmark::State& state) {
   const auto& p = bundled_problem();
@@ -267,7 +278,7 @@ BENCHMARK(BM_RefinementEvaluation)->Arg(0)->Arg(54000)->Unit(benchmark::kMillise
     ->MeasureProcessCPUTime()->UseRealTime();
 
 // A whole refinement optimization Q_Ck>2 from Q_C2 (Table 2's "each Q_Ck>2 < 3 s"), with
-// L = range(0) synthetic terms and the scene's trust weight (100); range(1) = 1: c_guide*
+// L = range(0) synthetic terms and the scene's trust weight (100·N); range(1) = 1: c_guide*
 // as the loop builds it (mean, guide_weight 1000), 0: the paper's sum.
 void BM_RefinementSolve(benchmark::State& state) {
   const auto& p = bundled_problem();
@@ -295,5 +306,101 @@ BENCHMARK(BM_RefinementSolve)->Args({6000, 0})->Args({54000, 0})->Args({54000, 1
     ->MeasureProcessCPUTime()->UseRealTime();
 
 }  // namespace
+
+// What the planning loop's pass costs above the engine alone (issue 8: one 1500-step pass
+// <= 1 min "including what the loop adds"), at the paper's size: the paper bottle, mu 0.5
+// (bench/scenes/paper_bottle_mu0.5.json, 59,214 particles; DECANT_PAPER_SCENE overrides),
+// along its Q_C2 (DECANT_PAPER_TRAJECTORY: a CSV, else the initialization runs once), the
+// first range(1) steps. range(0) = 0: the simulator alone, as simulate_pass sets it up;
+// 1: planner::simulate_pass with a GuidanceEnergy, as the loop runs it (streamline analysis
+// and c_guide* terms on the frame sink's node, beside the next steps). Counters: CPU ms
+// per step (process CPU of the pass / steps: the figure that holds on a loaded machine),
+// the median step's wall ms (StepStats::seconds: the graph alone), and "outside_steps_ms"
+// = (pass wall − Σ step wall) / steps: time the pass spent not stepping, i.e. waiting for
+// a sink that fell max_frame_lag frames behind, the final flush and the loop's own work;
+// the loop minus the engine's is the delay the analysis puts on the steps. Alternate the
+// two with --benchmark_repetitions=3 --benchmark_enable_random_interleaving=true.
+struct PaperPassSetup {
+  io::Scene scene;
+  planner::PouringProblem problem;
+  planner::LiquidSetup liquid;
+  planner::LoopOptions options;
+  planner::Trajectory q;
+};
+const PaperPassSetup& paper_pass_setup() {
+  static const PaperPassSetup s = [] {
+    PaperPassSetup r;
+    const char* scene = std::getenv("DECANT_PAPER_SCENE");
+    r.scene = io::load_scene(scene ? std::string(scene)
+                                   : std::string(DECANT_TEST_DATA_DIR) + "/../../bench/scenes/paper_bottle_mu0.5.json");
+    r.problem = io::scene_to_problem(r.scene);
+    r.liquid = io::scene_to_liquid(r.scene);
+    r.options = io::loop_options_from_scene(r.scene);
+    if (const char* csv = std::getenv("DECANT_PAPER_TRAJECTORY")) {
+      r.q = io::read_trajectory_csv(csv);
+    } else {
+      const planner::InitializationResult init = planner::initialize(r.problem);
+      r.q = init.q_c2;
+    }
+    return r;
+  }();
+  return s;
+}
+void BM_PaperPass(benchmark::State& state) {
+  const PaperPassSetup& s = paper_pass_setup();
+  const bool loop = state.range(0) == 1;
+  planner::Trajectory q = s.q;
+  const int steps = std::min(static_cast<int>(state.range(1)), q.steps() - 1);
+  q.q.conservativeResize(steps + 1, Eigen::NoChange);
+  double cpu = 0, wall = 0, analyse = 0;
+  std::vector<double> step_s;
+  std::size_t terms = 0;
+  for (auto _ : state) {
+    step_s.clear();
+    const double c0 = kernels::process_cpu_seconds();
+    const auto t0 = std::chrono::steady_clock::now();
+    if (loop) {
+      planner::LoopOptions o = s.options;
+      std::mutex m;
+      o.on_frame = [&](int, const engine::Frame& f) {
+        std::lock_guard lock(m);
+        step_s.push_back(f.stats.seconds);
+      };
+      planner::GuidanceEnergy guide(o.guide_weight);
+      const planner::PassResult r = planner::simulate_pass(s.problem, s.liquid, q, o, &guide, "paper pass");
+      analyse = r.analyse_seconds;
+      terms = guide.terms();
+    } else {
+      const std::vector<kernels::Pose> poses = planner::container_poses(s.problem, q);
+      auto model = std::make_shared<engine::FluidModel>(*s.liquid.model);
+      model->solids[s.liquid.source_solid].poses = poses;
+      std::vector<kernels::Vec3f> start(s.liquid.particles.size());
+      for (std::size_t j = 0; j < start.size(); ++j) {
+        const auto& p = s.liquid.particles[j];
+        const Eigen::Vector3d w = poses[0].to_world(Eigen::Vector3d(p.x, p.y, p.z));
+        start[j] = {static_cast<float>(w.x()), static_cast<float>(w.y()), static_cast<float>(w.z())};
+      }
+      engine::Simulator sim(model, engine::make_state(*model, start));
+      for (int i = 0; i < steps; ++i) step_s.push_back(sim.step().seconds);
+      sim.flush();
+    }
+    wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    cpu = kernels::process_cpu_seconds() - c0;
+  }
+  double sum = 0;
+  for (double v : step_s) sum += v;
+  std::vector<double> sorted = step_s;
+  std::sort(sorted.begin(), sorted.end());
+  state.counters["particles"] = static_cast<double>(s.liquid.particles.size());
+  state.counters["steps"] = steps;
+  state.counters["cpu_ms_per_step"] = 1e3 * cpu / steps;
+  state.counters["wall_ms_per_step"] = 1e3 * wall / steps;
+  state.counters["step_wall_ms_median"] = sorted.empty() ? 0.0 : 1e3 * sorted[sorted.size() / 2];
+  state.counters["outside_steps_ms"] = 1e3 * (wall - sum) / steps;
+  state.counters["analyse_ms_per_step"] = 1e3 * analyse / steps;
+  state.counters["busy_cores"] = wall > 0 ? cpu / wall : 0.0;
+  state.counters["guide_terms"] = static_cast<double>(terms);
+}
+BENCHMARK(BM_PaperPass)->Args({0, 200})->Args({1, 200})->Unit(benchmark::kSecond)->Iterations(1)->UseRealTime();
 
 BENCHMARK_MAIN();

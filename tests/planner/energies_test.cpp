@@ -15,6 +15,7 @@
 #include "planner/energies/smooth.h"
 #include "planner/energies/tilt.h"
 #include "planner/energies/trajectory_kinematics.h"
+#include "planner/energies/trust_region.h"
 #include "planner/optimizer.h"
 #include "planner/vdb_distance_field.h"
 #include "tests/planner/toy_problem.h"
@@ -62,6 +63,27 @@ TEST(Energies, SmoothGradientAndValue) {
   const Eigen::RowVector4d delta(0.01, -0.02, 0.03, 0.0);
   for (int i = 0; i < q.rows(); ++i) q.row(i) = p.q1.transpose() + i * delta;
   EXPECT_NEAR(eval(e, kin, q), 1.7 * 0.5 * (p.steps() - 1) * delta.squaredNorm(), 1e-15);
+}
+
+// c_trust = w/2 · (1/N) Σ‖q_i − q^ref_i‖²: its gradient, its value on a uniform offset
+// (w/2 ‖δ‖², whatever N: the same offset at twice the rows costs the same), and the
+// summed form it replaced at w = 100·N (the scenes' rescaled weights) bitwise.
+TEST(Energies, TrustRegionIsAMeanOverRows) {
+  const Eigen::RowVector4d delta(0.01, -0.02, 0.03, 0.05);
+  for (double duration : {0.1, 0.2}) {
+    const PouringProblem p = toy_problem(duration);
+    std::mt19937 rng(7);
+    const Eigen::MatrixXd ref = random_trajectory(p, rng, 0.5);
+    TrustRegionEnergy e(ref, 3.0);
+    check_energy(e, p, 2);
+    TrajectoryKinematics kin(p);
+    const Eigen::MatrixXd q = ref.rowwise() + delta;
+    EXPECT_NEAR(eval(e, kin, q), 3.0 * 0.5 * delta.squaredNorm(), 1e-15) << "N = " << p.steps();
+    const double n = static_cast<double>(p.steps());
+    TrustRegionEnergy scaled(ref, 100.0 * n);
+    const Eigen::MatrixXd q2 = random_trajectory(p, rng, 0.5);
+    EXPECT_EQ(eval(scaled, kin, q2), 0.5 * 100.0 * (q2 - ref).squaredNorm());
+  }
 }
 
 TEST(Energies, OrientGradientAndValue) {
