@@ -144,7 +144,7 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double cpu = process_cpu_seconds() - cpu0;
 
-  std::vector<double> pass_s, step_ms, refine_s, busy;
+  std::vector<double> pass_s, pass_cpu_s, step_ms, refine_s, busy;
   int steps = 0;
   double sim_s = 0;
   const planner::LoopIteration* q_c2 = nullptr;
@@ -160,13 +160,22 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
                           {"busy_cores", it.busy_cores},
                           {"delta_q", it.delta_q},
                           {"feasible", it.solve.feasible}};
+    if (it.k >= 3) {  // the acceptance rule (planner/acceptance.h)
+      row["start_k"] = it.start_k;
+      row["trust_weight"] = it.trust_weight;
+      row["accept_bar"] = it.accept_bar;
+      row["accepted"] = it.accepted;
+    }
     if (it.simulated) {
       pass_s.push_back(it.pass.simulate_seconds);
+      pass_cpu_s.push_back(it.pass.cpu_seconds);
       if (it.pass.steps > 0) step_ms.push_back(1e3 * it.pass.simulate_seconds / it.pass.steps);
       steps += it.pass.steps;
       sim_s += it.pass.simulate_seconds;
       busy.push_back(it.busy_cores);
       row["pass_seconds"] = it.pass.simulate_seconds;
+      row["pass_cpu_seconds"] = it.pass.cpu_seconds;
+      row["analyse_seconds"] = it.pass.analyse_seconds;
       row["pass_steps"] = it.pass.steps;
       row["valid_streamlines"] = it.pass.valid_streamlines;
       row["outcome"] = fractions(it.pass.outcome);
@@ -193,6 +202,7 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
   j["step_ms"] = steps > 0 ? nlohmann::json(1e3 * sim_s / steps) : nlohmann::json();  // mean over every pass
   j["step_ms_median_pass"] = num(median(step_ms));
   j["pass_seconds"] = num(median(pass_s));                                           // median over passes
+  j["pass_cpu_seconds"] = num(median(pass_cpu_s));                                  // median over passes
   j["passes"] = pass_s.size();
   j["q_c1_seconds"] = num(q_c1_s);
   j["q_c2_seconds"] = num(q_c2_s);
@@ -204,12 +214,19 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
   j["infeasible"] = r.infeasible;
   j["converged"] = r.converged;
   j["iterations"] = r.iterations.size();  // including the two initialization iterations
+  j["refinements"] = r.iterations.size() > 2 ? r.iterations.size() - 2 : 0;
+  int accepted = 0;
+  for (const auto& it : r.iterations) accepted += it.k >= 3 && it.accepted;
+  j["accepted_refinements"] = accepted;
+  j["trust_weight"] = lo.trust_weight;
+  j["accept_tolerance"] = lo.accept_tolerance;
   j["final_k"] = r.final_k;
   j["q_c2_outcome"] = q_c2 && q_c2->simulated ? fractions(q_c2->pass.outcome) : nlohmann::json();
   j["final_outcome"] = fractions(r.final_outcome);
   j["plan_seconds"] = wall;
   j["cpu_seconds"] = cpu;
   j["busy_cores"] = wall > 0 ? cpu / wall : 0.0;
+  j["load_average_end"] = load_average();
   j["peak_rss_bytes"] = peak_rss_bytes();
   j["per_iteration"] = iterations;
 
@@ -218,7 +235,8 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
   nlohmann::json record = io::plan_to_json(r);
   record["scene"] = j["scene"];
   record["options"] = {{"max_iterations", lo.max_iterations}, {"spacing_scale", o.spacing_scale},
-                       {"particles", liquid.particles.size()}};
+                       {"particles", liquid.particles.size()}, {"trust_weight", lo.trust_weight},
+                       {"accept_tolerance", lo.accept_tolerance}};
   io::write_text_atomically(dir / "plan.json", record.dump(1) + "\n");
   j["plan_record"] = fs::absolute(dir / "plan.json").string();
   return j;
@@ -260,7 +278,7 @@ std::string fmt_or_dash(const nlohmann::json& v, const char* f, double scale = 1
 std::string fractions_text(const nlohmann::json& f) {
   if (!f.is_object()) return "-";
   char b[64];
-  std::snprintf(b, sizeof b, "%.0f/%.0f/%.0f", 100 * f["target"].get<double>(), 100 * f["source"].get<double>(),
+  std::snprintf(b, sizeof b, "%.1f/%.1f/%.1f", 100 * f["target"].get<double>(), 100 * f["source"].get<double>(),
                 100 * f["spilled"].get<double>());
   return b;
 }
@@ -271,15 +289,15 @@ void print_table(const std::vector<nlohmann::json>& rows, const PaperOptions& o)
   std::printf("spacing scale %g%s, refinement iterations at most %s, %d threads\n\n", o.spacing_scale,
               o.particles > 0 ? (" (--particles " + std::to_string(o.particles) + ")").c_str() : "",
               o.max_iterations >= 0 ? std::to_string(o.max_iterations).c_str() : "the scene's", active_threads());
-  std::printf("%-20s %9s %8s %9s %8s %7s %7s %13s %5s %4s %11s %11s %5s %8s %5s\n", "benchmark", "particles",
+  std::printf("%-20s %9s %8s %9s %8s %7s %7s %13s %5s %4s %15s %15s %5s %8s %5s\n", "benchmark", "particles",
               "spacing", "step", "pass", "Q_C1", "Q_C2", "Q_Ck>2 med/max", "iters", "conv", "Q_C2 t/s/x%",
               "final t/s/x%", "busy", "peak", "load");
-  std::printf("%-20s %9s %8s %9s %8s %7s %7s %13s %5s %4s %11s %11s %5s %8s %5s\n", "", "", "mm", "ms", "s", "s", "s",
+  std::printf("%-20s %9s %8s %9s %8s %7s %7s %13s %5s %4s %15s %15s %5s %8s %5s\n", "", "", "mm", "ms", "s", "s", "s",
               "s", "", "", "", "", "cores", "MiB", "");
   for (const nlohmann::json& r : rows) {
     const std::string refine = fmt_or_dash(r["q_ck_seconds_median"], "%.1f") + "/" +
                                fmt_or_dash(r["q_ck_seconds_max"], "%.1f");
-    std::printf("%-20s %9ld %8.2f %9s %8s %7s %7s %13s %5d %4s %11s %11s %5.2f %8.0f %5.1f\n",
+    std::printf("%-20s %9ld %8.2f %9s %8s %7s %7s %13s %5d %4s %15s %15s %5.2f %8.0f %5.1f\n",
                 r["name"].get<std::string>().c_str(), r["particles"].get<long>(),
                 1e3 * r["particle_spacing_m"].get<double>(), fmt_or_dash(r["step_ms"], "%.1f").c_str(),
                 fmt_or_dash(r["pass_seconds"], "%.1f").c_str(), fmt_or_dash(r["q_c1_seconds"], "%.1f").c_str(),
@@ -338,6 +356,11 @@ int run_paper(const PaperOptions& o, const Globals& g) {
   }
   io::ensure_directory(o.out);
   std::vector<nlohmann::json> rows;
+  // Issue 8: all four planned end to end in <= 20 min: the whole run, child start-up and
+  // scene loading included, wall and CPU (the children's, waited for).
+  const auto t_all = std::chrono::steady_clock::now();
+  const double cpu_all0 = children_cpu_seconds();
+  const double load_all0 = load_average();
   try {
     for (const fs::path& f : files) {
       rows.push_back(run_child(f, o, g));
@@ -348,8 +371,17 @@ int run_paper(const PaperOptions& o, const Globals& g) {
     spdlog::warn("{}", e.what());
     return 130;
   }
+  const double total_wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_all).count();
+  const double total_cpu = children_cpu_seconds() - cpu_all0;
+  double plans_wall = 0;
+  for (const auto& r : rows) plans_wall += r["plan_seconds"].get<double>();
   const fs::path dir(o.out);
   nlohmann::json doc = {{"schema", "decant.bench_paper/1"},
+                        {"total_seconds", total_wall},
+                        {"total_cpu_seconds", total_cpu},
+                        {"plans_seconds", plans_wall},
+                        {"load_average_start", load_all0},
+                        {"load_average_end", load_average()},
                         {"spacing_scale", o.spacing_scale},
                         {"particles", o.particles},
                         {"max_iterations", o.max_iterations},
@@ -361,8 +393,13 @@ int run_paper(const PaperOptions& o, const Globals& g) {
   io::write_text_atomically(dir / "paper_table.json", doc.dump(1) + "\n");
   if (o.json)
     std::cout << doc.dump(2) << std::endl;
-  else
+  else {
     print_table(rows, o);
+    std::printf("total: %.1f s wall (%.1f min; issue 8: <= 20 min for the four), %.1f s CPU, %.2f busy cores; plans "
+                "alone %.1f s; load average %.1f at the start, %.1f at the end\n",
+                total_wall, total_wall / 60, total_cpu, total_wall > 0 ? total_cpu / total_wall : 0.0, plans_wall,
+                load_all0, load_average());
+  }
   bool all_feasible = true;
   for (const auto& r : rows) all_feasible = all_feasible && r["feasible"].get<bool>();
   return all_feasible ? kExitOk : kExitFailure;

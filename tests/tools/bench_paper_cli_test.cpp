@@ -32,8 +32,20 @@ TEST(BenchPaperCliScene, SmallPourWritesTable2AsJsonAndCsv) {
   const nlohmann::json& b = j["benchmarks"][0];
   for (const char* k : {"step_ms", "pass_seconds", "q_c1_seconds", "q_c2_seconds", "q_ck_seconds_median",
                         "q_ck_seconds_max", "iterations", "converged", "q_c2_outcome", "final_outcome", "busy_cores",
-                        "peak_rss_bytes", "particles", "particle_spacing_m", "load_average"})
+                        "peak_rss_bytes", "particles", "particle_spacing_m", "load_average", "pass_cpu_seconds",
+                        "refinements", "accepted_refinements", "accept_tolerance", "trust_weight"})
     EXPECT_TRUE(b.contains(k)) << k << " missing in " << b.dump();
+  // The whole run's time, which issue 8 bounds (all four in <= 20 min), wall and CPU.
+  for (const char* k : {"total_seconds", "total_cpu_seconds", "plans_seconds"}) {
+    ASSERT_TRUE(j.contains(k)) << k;
+    EXPECT_GT(j[k].get<double>(), 0.0) << k;
+  }
+  EXPECT_GE(j["total_seconds"].get<double>(), j["plans_seconds"].get<double>());
+  // The refinement's record carries the acceptance rule's decision.
+  const nlohmann::json& k3 = b["per_iteration"][2];
+  EXPECT_EQ(k3["k"].get<int>(), 3);
+  EXPECT_EQ(k3["start_k"].get<int>(), 2);
+  EXPECT_TRUE(k3.contains("accepted") && k3.contains("accept_bar")) << k3.dump();
   // small_pour: spacing 5 mm; x 2 = 10 mm (the voxel is twice that).
   EXPECT_NEAR(b["particle_spacing_m"].get<double>(), 0.010, 1e-9);
   EXPECT_NEAR(b["voxel_m"].get<double>(), 0.020, 1e-9);
