@@ -53,6 +53,54 @@ PouringProblem problem() {
   return p;
 }
 
+// One c_guide* term: a particle's free-flight curve (container frame) from a row on.
+struct Term {
+  std::size_t particle;
+  int row;
+  std::vector<Eigen::Vector3d> curve;
+};
+
+// 30 random free-fall curves of 8 points on rows 1..15.
+std::vector<Term> random_free_fall_terms(std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Term> terms;
+  for (std::size_t j = 0; j < 30; ++j) {
+    Term t{j, 1 + static_cast<int>(j % 15), {}};
+    Eigen::Vector3d x(0.02 * u(rng), 0.02 * u(rng), 0.1), v(0.5 * u(rng), 0.5 * u(rng), 0.3);
+    for (int k = 0; k < 8; ++k) {
+      const double s = 0.03 * k;
+      t.curve.push_back(x + v * s + 0.5 * Eigen::Vector3d(0, 0, -9.81) * s * s);
+    }
+    terms.push_back(std::move(t));
+  }
+  return terms;
+}
+
+void add_terms(GuidanceEnergy& e, const std::vector<Term>& terms) {
+  for (const Term& t : terms) e.add_term(t.particle, t.row, t.curve);
+}
+
+// The spatial arm's problem and its kinematics, shared by the tests below.
+class GuidanceTest : public testing::Test {
+ protected:
+  // A random trajectory (entries uniform in [-1, 1]), its kinematics computed.
+  Eigen::MatrixXd random_q(std::mt19937& rng) {
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    Eigen::MatrixXd q(p.steps(), 4);
+    for (int i = 0; i < q.size(); ++i) q.data()[i] = u(rng);
+    kin.compute(q);
+    return q;
+  }
+  // The container's pose at `row` of q (world <- container), by forward kinematics.
+  Eigen::Isometry3d container_pose(const Eigen::MatrixXd& q, int row) {
+    forward_kinematics(p.robot, data, q.row(row).transpose());
+    return data.link_pose[p.robot.tip_link] * p.tip_T_container;
+  }
+  PouringProblem p = problem();
+  TrajectoryKinematics kin{p};
+  RobotData data{p.robot};
+};
+
 }  // namespace
 
 TEST(Guidance, DistanceToPolyline) {
@@ -64,9 +112,7 @@ TEST(Guidance, DistanceToPolyline) {
   EXPECT_DOUBLE_EQ(distance_to_polyline({{1, 2, 3}}, {1, 2, 5}), 2.0);    // single point
 }
 
-TEST(Guidance, ValueIsDistanceOfPosedCurve) {
-  PouringProblem p = problem();
-  TrajectoryKinematics kin(p);
+TEST_F(GuidanceTest, ValueIsDistanceOfPosedCurve) {
   Eigen::MatrixXd q = Eigen::MatrixXd::Zero(p.steps(), 4);
   kin.compute(q);
   // At q = 0 the tip is at (0.8, 0, 0.5) with identity orientation; the container origin at
@@ -80,27 +126,14 @@ TEST(Guidance, ValueIsDistanceOfPosedCurve) {
   EXPECT_EQ(e.terms(), 1u);
 }
 
-TEST(Guidance, GradientMatchesCentralDifferences) {
+TEST_F(GuidanceTest, GradientMatchesCentralDifferences) {
   // Tolerance 1e-5 relative (the bar for every energy): central differences with
   // h = 1e-6 have truncation error ~h² |d³E| ≈ 1e-12 and rounding ~1e-16/h ≈ 1e-10,
   // both far below it, away from the kinks of the distance (segment switches).
-  PouringProblem p = problem();
-  TrajectoryKinematics kin(p);
   std::mt19937 rng(7);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  Eigen::MatrixXd q(p.steps(), 4);
-  for (int i = 0; i < q.size(); ++i) q.data()[i] = u(rng);
+  const Eigen::MatrixXd q = random_q(rng);
   GuidanceEnergy e(1.5);
-  for (std::size_t j = 0; j < 30; ++j) {
-    std::vector<Eigen::Vector3d> curve;
-    Eigen::Vector3d x(0.02 * u(rng), 0.02 * u(rng), 0.1), v(0.5 * u(rng), 0.5 * u(rng), 0.3);
-    for (int k = 0; k < 8; ++k) {
-      const double t = 0.03 * k;
-      curve.push_back(x + v * t + 0.5 * Eigen::Vector3d(0, 0, -9.81) * t * t);
-    }
-    e.add_term(j, 1 + static_cast<int>(j % 15), curve);
-  }
-  kin.compute(q);
+  add_terms(e, random_free_fall_terms(rng));
   Eigen::MatrixXd g = Eigen::MatrixXd::Zero(q.rows(), q.cols());
   const double e0 = e.evaluate(kin, &g);
   EXPECT_GT(e0, 0.0);
@@ -124,34 +157,16 @@ TEST(Guidance, GradientMatchesCentralDifferences) {
   EXPECT_EQ(g.row(20).norm(), 0.0);
 }
 
-namespace {
-// 30 random free-fall curves on rows 1..15 (the gradient test's set).
-void add_random_terms(GuidanceEnergy& e, std::mt19937& rng) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  for (std::size_t j = 0; j < 30; ++j) {
-    std::vector<Eigen::Vector3d> curve;
-    Eigen::Vector3d x(0.02 * u(rng), 0.02 * u(rng), 0.1), v(0.5 * u(rng), 0.5 * u(rng), 0.3);
-    for (int k = 0; k < 8; ++k) {
-      const double t = 0.03 * k;
-      curve.push_back(x + v * t + 0.5 * Eigen::Vector3d(0, 0, -9.81) * t * t);
-    }
-    e.add_term(j, 1 + static_cast<int>(j % 15), curve);
-  }
-}
-}  // namespace
 
 // The mean scale is the sum divided by the number of terms, value and gradient (to
 // rounding: the same partials, one more multiplication).
-TEST(Guidance, MeanIsSumOverTermCount) {
-  PouringProblem p = problem();
-  TrajectoryKinematics kin(p);
+TEST_F(GuidanceTest, MeanIsSumOverTermCount) {
   std::mt19937 rng(11);
-  Eigen::MatrixXd q = Eigen::MatrixXd::Random(p.steps(), 4);
-  kin.compute(q);
+  const Eigen::MatrixXd q = random_q(rng);
   GuidanceEnergy sum(2.0, GuidanceEnergy::Scale::Sum), mean(2.0, GuidanceEnergy::Scale::Mean);
-  std::mt19937 rng2 = rng;
-  add_random_terms(sum, rng);
-  add_random_terms(mean, rng2);
+  const std::vector<Term> terms = random_free_fall_terms(rng);
+  add_terms(sum, terms);
+  add_terms(mean, terms);
   Eigen::MatrixXd gs = Eigen::MatrixXd::Zero(q.rows(), 4), gm = gs;
   const double vs = sum.evaluate(kin, &gs), vm = mean.evaluate(kin, &gm);
   EXPECT_NEAR(vm, vs / 30.0, 1e-14 * vs);
@@ -164,39 +179,27 @@ TEST(Guidance, MeanIsSumOverTermCount) {
 // form of the envelope-theorem gradient, guidance.h), and the value equals the distances
 // of the curves (rounded to float, as the energy stores them) transformed to world.
 // Tolerance 1e-12 relative: the two differ only in the order of floating-point operations.
-TEST(Guidance, RowWrenchEqualsPerTermJacobians) {
-  PouringProblem p = problem();
-  TrajectoryKinematics kin(p);
+TEST_F(GuidanceTest, RowWrenchEqualsPerTermJacobians) {
   std::mt19937 rng(5);
-  Eigen::MatrixXd q = Eigen::MatrixXd::Random(p.steps(), 4);
-  kin.compute(q);
+  const Eigen::MatrixXd q = random_q(rng);
   GuidanceEnergy e(1.0, GuidanceEnergy::Scale::Sum);
-  std::mt19937 copy = rng;
-  add_random_terms(e, rng);
+  const std::vector<Term> terms = random_free_fall_terms(rng);
+  add_terms(e, terms);
   Eigen::MatrixXd g = Eigen::MatrixXd::Zero(q.rows(), 4);
   const double v = e.evaluate(kin, &g);
   // The direct form, term by term.
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
   Eigen::MatrixXd g_direct = Eigen::MatrixXd::Zero(q.rows(), 4);
   double v_direct = 0.0;
-  RobotData data(p.robot);
   Eigen::Matrix3Xd J(3, 4);
-  for (std::size_t j = 0; j < 30; ++j) {
-    std::vector<Eigen::Vector3d> curve;
-    Eigen::Vector3d x(0.02 * u(copy), 0.02 * u(copy), 0.1), vel(0.5 * u(copy), 0.5 * u(copy), 0.3);
-    for (int k = 0; k < 8; ++k) {
-      const double t = 0.03 * k;
-      curve.push_back(x + vel * t + 0.5 * Eigen::Vector3d(0, 0, -9.81) * t * t);
-    }
-    const int row = 1 + static_cast<int>(j % 15);
-    forward_kinematics(p.robot, data, q.row(row).transpose());
-    const Eigen::Isometry3d T = data.link_pose[p.robot.tip_link] * p.tip_T_container;
+  for (const Term& t : terms) {
+    const Eigen::Isometry3d T = container_pose(q, t.row);  // leaves `data` at the term's row
+    std::vector<Eigen::Vector3d> curve = t.curve;
     for (auto& c : curve) c = T * c.cast<float>().cast<double>();  // the energy keeps floats
     Eigen::Vector3d y;
     const double d = distance_to_polyline(curve, p.target_opening, &y);
     v_direct += d;
     point_jacobian(p.robot, data, p.robot.tip_link, y, J);
-    g_direct.row(row) += (-J.transpose() * ((p.target_opening - y) / d)).transpose();
+    g_direct.row(t.row) += (-J.transpose() * ((p.target_opening - y) / d)).transpose();
   }
   EXPECT_NEAR(v, v_direct, 1e-12 * v_direct);
   EXPECT_LT((g - g_direct).norm(), 1e-12 * g_direct.norm());
@@ -208,16 +211,12 @@ TEST(Guidance, RowWrenchEqualsPerTermJacobians) {
 // folded so the closest point lies anywhere along them, at random rows and poses.
 // Tolerance 1e-12 relative (the world transform's rounding); a pruning bug that skips the
 // chunk holding the minimum overestimates a distance by far more.
-TEST(Guidance, ChunkedSearchEqualsEverySegment) {
-  PouringProblem p = problem();
-  TrajectoryKinematics kin(p);
+TEST_F(GuidanceTest, ChunkedSearchEqualsEverySegment) {
   std::mt19937 rng(9);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  Eigen::MatrixXd q = Eigen::MatrixXd::Random(p.steps(), 4);
-  kin.compute(q);
+  const Eigen::MatrixXd q = random_q(rng);
   GuidanceEnergy e(1.0, GuidanceEnergy::Scale::Sum);
   double expected = 0.0;
-  RobotData data(p.robot);
   for (std::size_t j = 0; j < 400; ++j) {
     const int points = 1 + static_cast<int>(j % 70), row = 1 + static_cast<int>(j % 19);
     std::vector<Eigen::Vector3d> curve;
@@ -227,8 +226,7 @@ TEST(Guidance, ChunkedSearchEqualsEverySegment) {
       curve.push_back(x);
     }
     e.add_term(j, row, curve);
-    forward_kinematics(p.robot, data, q.row(row).transpose());
-    const Eigen::Isometry3d T = data.link_pose[p.robot.tip_link] * p.tip_T_container;
+    const Eigen::Isometry3d T = container_pose(q, row);
     for (auto& c : curve) c = T * c.cast<float>().cast<double>();
     expected += distance_to_polyline(curve, p.target_opening);
   }
