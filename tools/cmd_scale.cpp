@@ -23,7 +23,6 @@
 // scale_memory.png (peak-RSS and engine-state bytes per particle); a JSON summary on
 // stdout with the three checks (time grows no faster than linearly, memory per
 // particle falls or stays flat, parallel efficiency on 2 threads >= 85% from 10^5 up).
-#include <sys/resource.h>
 #include <tbb/info.h>
 
 #include <algorithm>
@@ -184,8 +183,6 @@ int run_pour_point(const ScaleOptions& o) {
   };
   planner::simulate_pass(problem, liquid, q, lo, nullptr, "scale point");
   const double n = static_cast<double>(liquid.particles.size());
-  rusage ru{};
-  getrusage(RUSAGE_SELF, &ru);
   nlohmann::json j;
   j["particles"] = liquid.particles.size();
   j["voxel"] = liquid.model->voxel_size;
@@ -195,7 +192,7 @@ int run_pour_point(const ScaleOptions& o) {
   j["pressure_iterations"] = median(it);
   j["tolerance"] = liquid.model->pressure_tolerance;
   j["active_voxels"] = median(act);
-  j["peak_rss_bytes"] = ru.ru_maxrss * 1024L;
+  j["peak_rss_bytes"] = peak_rss_bytes();
   j["state_bytes_per_particle"] = nullptr;  // not visible through the pass
   std::cout << j.dump() << std::endl;
   return kExitOk;
