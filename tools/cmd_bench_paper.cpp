@@ -146,7 +146,7 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
 
   std::vector<double> pass_s, pass_cpu_s, step_ms, refine_s, busy;
   int steps = 0;
-  double sim_s = 0;
+  double sim_s = 0, sim_cpu_s = 0;
   const planner::LoopIteration* q_c2 = nullptr;
   nlohmann::json iterations = nlohmann::json::array();
   double q_c1_s = std::nan(""), q_c2_s = std::nan("");
@@ -172,6 +172,7 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
       if (it.pass.steps > 0) step_ms.push_back(1e3 * it.pass.simulate_seconds / it.pass.steps);
       steps += it.pass.steps;
       sim_s += it.pass.simulate_seconds;
+      sim_cpu_s += it.pass.cpu_seconds;
       busy.push_back(it.busy_cores);
       row["pass_seconds"] = it.pass.simulate_seconds;
       row["pass_cpu_seconds"] = it.pass.cpu_seconds;
@@ -200,6 +201,7 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
   j["load_average"] = load0;
   // Table 2.
   j["step_ms"] = steps > 0 ? nlohmann::json(1e3 * sim_s / steps) : nlohmann::json();  // mean over every pass
+  j["step_cpu_ms"] = steps > 0 ? nlohmann::json(1e3 * sim_cpu_s / steps) : nlohmann::json();  // process CPU, every pass
   j["step_ms_median_pass"] = num(median(step_ms));
   j["pass_seconds"] = num(median(pass_s));                                           // median over passes
   j["pass_cpu_seconds"] = num(median(pass_cpu_s));                                  // median over passes
@@ -289,17 +291,18 @@ void print_table(const std::vector<nlohmann::json>& rows, const PaperOptions& o)
   std::printf("spacing scale %g%s, refinement iterations at most %s, %d threads\n\n", o.spacing_scale,
               o.particles > 0 ? (" (--particles " + std::to_string(o.particles) + ")").c_str() : "",
               o.max_iterations >= 0 ? std::to_string(o.max_iterations).c_str() : "the scene's", active_threads());
-  std::printf("%-20s %9s %8s %9s %8s %7s %7s %13s %5s %4s %15s %15s %5s %8s %5s\n", "benchmark", "particles",
+  std::printf("%-20s %9s %8s %11s %8s %7s %7s %13s %5s %4s %15s %15s %5s %8s %5s\n", "benchmark", "particles",
               "spacing", "step", "pass", "Q_C1", "Q_C2", "Q_Ck>2 med/max", "iters", "conv", "Q_C2 t/s/x%",
               "final t/s/x%", "busy", "peak", "load");
-  std::printf("%-20s %9s %8s %9s %8s %7s %7s %13s %5s %4s %15s %15s %5s %8s %5s\n", "", "", "mm", "ms", "s", "s", "s",
+  std::printf("%-20s %9s %8s %11s %8s %7s %7s %13s %5s %4s %15s %15s %5s %8s %5s\n", "", "", "mm", "ms wall/cpu", "s", "s", "s",
               "s", "", "", "", "", "cores", "MiB", "");
   for (const nlohmann::json& r : rows) {
     const std::string refine = fmt_or_dash(r["q_ck_seconds_median"], "%.1f") + "/" +
                                fmt_or_dash(r["q_ck_seconds_max"], "%.1f");
-    std::printf("%-20s %9ld %8.2f %9s %8s %7s %7s %13s %5d %4s %15s %15s %5.2f %8.0f %5.1f\n",
+    std::printf("%-20s %9ld %8.2f %11s %8s %7s %7s %13s %5d %4s %15s %15s %5.2f %8.0f %5.1f\n",
                 r["name"].get<std::string>().c_str(), r["particles"].get<long>(),
-                1e3 * r["particle_spacing_m"].get<double>(), fmt_or_dash(r["step_ms"], "%.1f").c_str(),
+                1e3 * r["particle_spacing_m"].get<double>(),
+                (fmt_or_dash(r["step_ms"], "%.1f") + "/" + fmt_or_dash(r["step_cpu_ms"], "%.1f")).c_str(),
                 fmt_or_dash(r["pass_seconds"], "%.1f").c_str(), fmt_or_dash(r["q_c1_seconds"], "%.1f").c_str(),
                 fmt_or_dash(r["q_c2_seconds"], "%.1f").c_str(), refine.c_str(), r["iterations"].get<int>(),
                 r["converged"].get<bool>() ? "yes" : "no", fractions_text(r["q_c2_outcome"]).c_str(),
@@ -318,14 +321,15 @@ void write_csv(const fs::path& path, const std::vector<nlohmann::json>& rows) {
     return v.dump();
   };
   io::write_file_atomically(path, [&](std::ostream& f) {
-    f << "name,particles,particle_spacing_m,voxel_m,viscosity,rows,threads,load_average,step_ms,pass_seconds,passes,"
+    f << "name,particles,particle_spacing_m,voxel_m,viscosity,rows,threads,load_average,step_ms,step_cpu_ms,pass_seconds,"
+         "pass_cpu_seconds,passes,"
          "q_c1_seconds,q_c2_seconds,q_ck_seconds_median,q_ck_seconds_max,iterations,converged,feasible,final_k,"
          "q_c2_target,q_c2_source,q_c2_spilled,final_target,final_source,final_spilled,plan_seconds,cpu_seconds,"
          "busy_cores,peak_rss_bytes\n";
     for (const nlohmann::json& r : rows) {
       for (const char* k : {"name", "particles", "particle_spacing_m", "voxel_m", "viscosity", "rows", "threads",
-                            "load_average", "step_ms", "pass_seconds", "passes", "q_c1_seconds", "q_c2_seconds",
-                            "q_ck_seconds_median", "q_ck_seconds_max", "iterations", "converged", "feasible",
+                            "load_average", "step_ms", "step_cpu_ms", "pass_seconds", "pass_cpu_seconds", "passes",
+                            "q_c1_seconds", "q_c2_seconds", "q_ck_seconds_median", "q_ck_seconds_max", "iterations", "converged", "feasible",
                             "final_k"})
         f << cell(r[k]) << ',';
       for (const char* which : {"q_c2_outcome", "final_outcome"})

@@ -33,7 +33,7 @@ TEST(BenchPaperCliScene, SmallPourWritesTable2AsJsonAndCsv) {
   for (const char* k : {"step_ms", "pass_seconds", "q_c1_seconds", "q_c2_seconds", "q_ck_seconds_median",
                         "q_ck_seconds_max", "iterations", "converged", "q_c2_outcome", "final_outcome", "busy_cores",
                         "peak_rss_bytes", "particles", "particle_spacing_m", "load_average", "pass_cpu_seconds",
-                        "refinements", "accepted_refinements", "accept_tolerance", "trust_weight"})
+                        "refinements", "accepted_refinements", "accept_tolerance", "trust_weight", "step_cpu_ms"})
     EXPECT_TRUE(b.contains(k)) << k << " missing in " << b.dump();
   // The whole run's time, which issue 8 bounds (all four in <= 20 min), wall and CPU.
   for (const char* k : {"total_seconds", "total_cpu_seconds", "plans_seconds"}) {
