@@ -120,6 +120,8 @@ struct Simulator::Graph {
   // particle-to-grid, liquid level set) count here, not into *stats (ThreadSanitizer found
   // the plain += on StepStats::non_finite racing); run_substep adds it to *stats.
   std::atomic<std::size_t> non_finite{0};
+  std::vector<kernels::Int3> cells;  // the topology node's particle cells, kept across
+                                     // substeps (a fresh 1.3 MB array page-faulted each time)
 };
 
 namespace {
@@ -201,8 +203,8 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
                    graph_->stats->step, graph_->substep, thr);
   };
 
-  auto* topology = make(Node::kTopology, [&S, &m, h, thr] {
-    std::vector<kernels::Int3> cells;
+  auto* topology = make(Node::kTopology, [this, &S, &m, h, thr] {
+    std::vector<kernels::Int3>& cells = graph_->cells;
     kernels::particle_cells(h, S.position, cells, thr);
     // Dilation: the trilinear stencil (1) plus the extrapolation band.
     S.topology.rebuild(cells, 1 + m.extrapolation_layers, thr);

@@ -2,9 +2,10 @@
 // @brief Block-sparse topology of the liquid's grids: OpenVDB leaf nodes (8^3 voxels)
 // touched by the particles, dilated by the transfer stencil and the extrapolation band.
 //
-// The topology is built each substep in an OpenVDB MaskTree (the particles' voxels are
-// switched on, then tools::dilateActiveValues widens them), and flattened into a list of
-// blocks (one per leaf, in tree order) with a 27-neighbour table. Every grid quantity of
+// The topology is built each substep as an OpenVDB MaskTree would hold it (the particles'
+// voxels switched on, then tools::dilateActiveValues widening them), flattened into a
+// list of blocks (one per leaf, in tree order) with a 27-neighbour table; rebuild() does
+// it on bit masks, rebuild_openvdb() through the tree (the reference). Every grid quantity of
 // the step (MAC face velocities, weights, level set, pressure) is then a flat array of
 // `num_blocks() * 512` values, indexed by `block * 512 + local`, with
 // local = (x & 7) << 6 | (y & 7) << 3 | (z & 7) (OpenVDB's leaf layout). Memory is
@@ -41,6 +42,35 @@ inline constexpr Int3 local_coord(int l) { return {(l >> 6) & 7, (l >> 3) & 7, l
 // Block coordinate of a cell coordinate (floor division by 8, also for negatives).
 inline constexpr int block_of(int c) { return c >> kBlockLog2; }
 
+// Packed block coordinates -> block index, open addressing with linear probing.
+class BlockHash {
+ public:
+  static constexpr uint64_t kEmpty = ~uint64_t{0};  // no packed coordinate is all ones
+  void clear(std::size_t expected);                  // empty, sized for `expected` keys
+  // The value stored under key, or -1.
+  int32_t find(uint64_t key) const {
+    const std::size_t m = keys_.size() - 1;
+    for (std::size_t i = mix(key) & m;; i = (i + 1) & m) {
+      if (keys_[i] == key) return vals_[i];
+      if (keys_[i] == kEmpty) return -1;
+    }
+  }
+  // Stores value under key unless the key is present; returns the value stored under it.
+  int32_t insert(uint64_t key, int32_t value);
+  std::size_t memory_bytes() const { return keys_.capacity() * 8 + vals_.capacity() * 4; }
+
+ private:
+  static uint64_t mix(uint64_t k) {  // murmur3's finaliser
+    k ^= k >> 33;
+    k *= 0xff51afd7ed558ccdull;
+    k ^= k >> 33;
+    return k;
+  }
+  std::vector<uint64_t> keys_ = std::vector<uint64_t>(16, kEmpty);
+  std::vector<int32_t> vals_ = std::vector<int32_t>(16, -1);
+  std::size_t size_ = 0;
+};
+
 class SparseTopology {
  public:
   SparseTopology();
@@ -51,6 +81,9 @@ class SparseTopology {
   // Rebuilds from the cells in `cells` (any order, duplicates allowed), each switched
   // on and dilated by `dilation` voxels (26-neighbourhood).
   void rebuild(std::span<const Int3> cells, int dilation, bool threaded = true);
+  // The same through an OpenVDB MaskTree and tools::dilateActiveValues: the reference
+  // rebuild() is tested against (and what it uses for dilations above 8 voxels).
+  void rebuild_openvdb(std::span<const Int3> cells, int dilation, bool threaded = true);
 
   std::size_t num_blocks() const { return origins_.size(); }
   std::size_t num_cells() const { return origins_.size() * kBlockVoxels; }
@@ -75,6 +108,7 @@ class SparseTopology {
   std::size_t memory_bytes() const;
 
  private:
+  void finish_blocks(bool threaded);
   struct Impl;
   std::unique_ptr<Impl> impl_;  // the OpenVDB tree and the hash of block coordinates
   std::vector<Int3> origins_;
