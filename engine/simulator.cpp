@@ -120,6 +120,7 @@ struct Simulator::Graph {
   // particle-to-grid, liquid level set) count here, not into *stats (ThreadSanitizer found
   // the plain += on StepStats::non_finite racing); run_substep adds it to *stats.
   std::atomic<std::size_t> non_finite{0};
+  kernels::P2GWorkspace p2g;         // particles_to_grid's windows, kept across substeps
   std::vector<kernels::Int3> cells;  // the topology node's particle cells, kept across
                                      // substeps (a fresh 1.3 MB array page-faulted each time)
 };
@@ -216,8 +217,8 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     faces_finite(S.fraction, "solid face fractions", Node::kSolidFractions);
     faces_finite(S.u_solid, "solid face velocities", Node::kSolidFractions);
   });
-  auto* p2g = make(Node::kParticlesToGrid, [&S, h, thr, faces_finite] {
-    kernels::particles_to_grid(S.topology, h, S.bins, S.u, S.weight, thr);
+  auto* p2g = make(Node::kParticlesToGrid, [this, &S, h, thr, faces_finite] {
+    kernels::particles_to_grid(S.topology, h, S.bins, S.u, S.weight, thr, &graph_->p2g);
     faces_finite(S.u, "face velocities", Node::kParticlesToGrid);
     // Faces of liquid cells can lie beyond every particle's stencil (the level set
     // radius exceeds half a voxel): give them their neighbours' transferred velocity

@@ -11,6 +11,7 @@
 #include <bit>
 #include <cmath>
 
+#include "kernels/det_sum.h"
 #include "kernels/error.h"
 
 namespace decant::kernels {
@@ -24,26 +25,6 @@ std::size_t PressureWorkspace::memory_bytes() const {
 }
 
 namespace {
-
-constexpr std::size_t kChunk = 4096;
-
-// Sum of f(i) over [0, n): fixed chunks summed in order, so the same for any thread count.
-template <class F>
-double det_sum(std::size_t n, bool threaded, F&& f) {
-  const std::size_t nchunks = (n + kChunk - 1) / kChunk;
-  std::vector<double> part(nchunks, 0.0);
-  for_range(nchunks, 1, threaded, [&](std::size_t c0, std::size_t c1) {
-    for (std::size_t c = c0; c < c1; ++c) {
-      double s = 0;
-      const std::size_t e = std::min(n, (c + 1) * kChunk);
-      for (std::size_t i = c * kChunk; i < e; ++i) s += f(i);
-      part[c] = s;
-    }
-  });
-  double s = 0;
-  for (double p : part) s += p;
-  return s;
-}
 
 long neighbour_cell(const SparseTopology& topo, std::size_t b, Int3 c, int axis, int sign) {
   int p[3] = {c.x, c.y, c.z};

@@ -51,17 +51,60 @@ void bin_particles(const SparseTopology& topo, double h, std::span<const Vec3f> 
       bins.cell[i] = static_cast<uint32_t>(id);
     }
   });
-  // Counting sort, serial: a histogram and a scan over the cells, then a stable scatter
-  // (about 1 ms for 105k particles; deterministic by construction).
-  const std::size_t nc = topo.num_cells();
-  bins.cell_start.assign(nc + 1, 0);
-  for (std::size_t i = 0; i < n; ++i) ++bins.cell_start[bins.cell[i] + 1];
-  for (std::size_t c = 0; c < nc; ++c) bins.cell_start[c + 1] += bins.cell_start[c];
-  bins.order.resize(n);
-  {
-    std::vector<uint32_t> cursor(bins.cell_start.begin(), bins.cell_start.end() - 1);
-    for (std::size_t i = 0; i < n; ++i) bins.order[cursor[bins.cell[i]]++] = static_cast<uint32_t>(i);
+  // Stable counting sort by cell in two parallel passes: (1) by block, each fixed chunk of
+  // particles scattered to its own offsets within each block (chunks in order, so the
+  // particles of a block stay in index order); (2) each block by local cell, 512 bins.
+  // The result is the single stable counting sort by global cell (ties by index) it
+  // replaces (serial, about 1 ms for 105k particles): the same arrays for any thread
+  // count (test Bins.StableSortByCell).
+  const std::size_t nb = topo.num_blocks(), nc = topo.num_cells();
+  constexpr std::size_t kChunk = 16384;
+  const std::size_t nk = std::max<std::size_t>(1, (n + kChunk - 1) / kChunk);
+  std::vector<uint32_t> offset(nk * nb, 0), block_start(nb + 1, 0);
+  for_range(nk, 1, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k) {
+      uint32_t* cnt = &offset[k * nb];
+      for (std::size_t i = k * kChunk, e = std::min(n, (k + 1) * kChunk); i < e; ++i)
+        ++cnt[static_cast<std::size_t>(bins.block[i])];
+    }
+  });
+  uint32_t running = 0;
+  for (std::size_t b = 0; b < nb; ++b) {
+    block_start[b] = running;
+    for (std::size_t k = 0; k < nk; ++k) {
+      const uint32_t c = offset[k * nb + b];
+      offset[k * nb + b] = running;
+      running += c;
+    }
   }
+  block_start[nb] = running;
+  bins.order.resize(n);
+  std::vector<uint32_t> by_block(n);
+  for_range(nk, 1, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k) {
+      uint32_t* cur = &offset[k * nb];
+      for (std::size_t i = k * kChunk, e = std::min(n, (k + 1) * kChunk); i < e; ++i)
+        by_block[cur[static_cast<std::size_t>(bins.block[i])]++] = static_cast<uint32_t>(i);
+    }
+  });
+  bins.cell_start.resize(nc + 1);
+  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
+    std::array<uint32_t, kBlockVoxels + 1> cur;
+    for (std::size_t b = b0; b < b1; ++b) {
+      const uint32_t s0 = block_start[b], s1 = block_start[b + 1];
+      const uint32_t first = static_cast<uint32_t>(b * kBlockVoxels);
+      cur.fill(0);
+      for (uint32_t s = s0; s < s1; ++s) ++cur[bins.cell[by_block[s]] - first + 1];
+      cur[0] = s0;
+      for (int l = 0; l < kBlockVoxels; ++l) cur[static_cast<std::size_t>(l) + 1] += cur[static_cast<std::size_t>(l)];
+      std::copy(cur.begin(), cur.end() - 1, bins.cell_start.begin() + static_cast<long>(first));
+      for (uint32_t s = s0; s < s1; ++s) {
+        const uint32_t i = by_block[s];
+        bins.order[cur[bins.cell[i] - first]++] = i;
+      }
+    }
+  });
+  bins.cell_start[nc] = static_cast<uint32_t>(n);
   bins.sorted_pos.resize(3 * n);
   bins.sorted_vel.resize(3 * n);
   for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
@@ -285,123 +328,154 @@ inline std::pair<uint32_t, uint32_t> block_particles(const ParticleBins& bins, s
 
 }  // namespace
 
-namespace {
-
-// Adds a block's window (margin 1) into the face arrays: its own cells and the one-cell
-// ring of its neighbours (faces of unallocated blocks are dropped).
-void add_window(const SparseTopology& topo, std::size_t b, const float* win, float* dst) {
-  using W = Window<1>;
-  for (int x = -1; x <= kBlockDim; ++x)
-    for (int y = -1; y <= kBlockDim; ++y) {
-      const float* row = win + W::index(x, y, -1);
-      for (int seg = -1; seg <= 1; ++seg) {
-        const int z0 = seg < 0 ? -1 : (seg == 0 ? 0 : kBlockDim), z1 = seg < 0 ? 0 : (seg == 0 ? kBlockDim : kBlockDim + 1);
-        const int nb = topo.neighbour(b, halo_block(x), halo_block(y), seg);
-        if (nb < 0) continue;
-        float* d = dst + static_cast<std::size_t>(nb) * kBlockVoxels + static_cast<std::size_t>(local_index(x, y, 0));
-        for (int z = z0; z < z1; ++z) d[z & 7] += row[z + 1];
-      }
-    }
-}
-
-}  // namespace
-
-// P2G as a scatter of each block's own particles into its window (margin 1: a particle's
-// 8 corners never leave it, so there is no range test), then added into the face arrays.
-// Blocks are taken in 8 colours by the parity of their block coordinates: two blocks of
-// one colour are never neighbours, so their windows never overlap and a colour's blocks
-// run in parallel without atomics. A face's sum is therefore taken in a fixed order
-// (colour of the contributing block, then bin order): the same for any thread count.
+// P2G in two parallel passes, no atomics. (1) Each block with particles scatters them
+// into its own window (margin 1: a particle's 8 corners never leave it, so there is no
+// range test), summing in bin order. (2) Each block gathers its faces from the windows
+// that cover them (its own and its 26 neighbours'), taken in colour order, the colour of a
+// block being the parity of its block coordinates (x << 2 | y << 1 | z): a face is covered
+// by at most one block of each colour (the blocks covering it form a 2 x 2 x 2 group),
+// so every face's sum has a fixed order, the same for any thread count, and it is the
+// order of the colour-phase version this replaces (8 phases, one per colour, each adding
+// its blocks' windows into the arrays): bitwise the same result (test
+// ParticlesToGrid.SameSumsAsColourPhases). The 8 phases had few blocks each (the dam
+// break: about 20 per colour for 2 threads) and a barrier between them.
+// The gather pass also divides (u = sum(w v) / sum(w)) and writes every face, so there is
+// no separate clearing or division pass.
 // The gather it replaces (each block reading the particles of its 10^3 cells: every
 // particle visited about twice, each corner range-tested) was 15% of the dam break's CPU
 // (perf, 105k particles, 2 threads).
 void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins& bins,
-                       FaceArrays& u, FaceArrays& weight, bool threaded) {
+                       FaceArrays& u, FaceArrays& weight, bool threaded, P2GWorkspace* workspace) {
   using W = Window<1>;
+  constexpr std::size_t kWin = 6 * static_cast<std::size_t>(W::N);  // num and den, 3 components
   const std::size_t nc = topo.num_cells(), nb = topo.num_blocks();
   for (int a = 0; a < 3; ++a) {
     u[a].resize(nc);
     weight[a].resize(nc);
   }
-  for_range(nb, 8, threaded, [&](std::size_t b0, std::size_t b1) {
-    for (std::size_t a = 0; a < 3; ++a) {
-      std::fill(u[a].begin() + static_cast<long>(b0 * kBlockVoxels), u[a].begin() + static_cast<long>(b1 * kBlockVoxels), 0.0f);
-      std::fill(weight[a].begin() + static_cast<long>(b0 * kBlockVoxels),
-                weight[a].begin() + static_cast<long>(b1 * kBlockVoxels), 0.0f);
-    }
-  });
-  std::array<std::vector<uint32_t>, 8> colour;
+  P2GWorkspace local;
+  P2GWorkspace& ws = workspace ? *workspace : local;
+  ws.slot.assign(nb, -1);
+  ws.blocks.clear();
   for (std::size_t b = 0; b < nb; ++b) {
     const auto [s0, s1] = block_particles(bins, b);
     if (s0 == s1) continue;
-    const Int3 o = topo.origin(b);
-    colour[static_cast<std::size_t>(((o.x >> 3) & 1) << 2 | ((o.y >> 3) & 1) << 1 | ((o.z >> 3) & 1))].push_back(
-        static_cast<uint32_t>(b));
+    ws.slot[b] = static_cast<int32_t>(ws.blocks.size());
+    ws.blocks.push_back(static_cast<uint32_t>(b));
   }
+  ws.windows.resize(ws.blocks.size() * kWin);
   const double inv = 1.0 / h;
-  struct Buffers {
-    float num[3][W::N], den[3][W::N];
-  };
-  for (const std::vector<uint32_t>& blocks : colour) {
-    for_range(blocks.size(), 1, threaded, [&](std::size_t k0, std::size_t k1) {
-      auto win = std::make_unique<Buffers>();
-      for (std::size_t k = k0; k < k1; ++k) {
-        const std::size_t b = blocks[k];
-        std::fill(&win->num[0][0], &win->num[0][0] + 3 * W::N, 0.0f);
-        std::fill(&win->den[0][0], &win->den[0][0] + 3 * W::N, 0.0f);
-        const Int3 o = topo.origin(b);
-        const double org[3] = {static_cast<double>(o.x), static_cast<double>(o.y), static_cast<double>(o.z)};
-        const auto [s0, s1] = block_particles(bins, b);
-        for (uint32_t s = s0; s < s1; ++s) {
-          const float* p = &bins.sorted_pos[3 * s];
-          const float* v = &bins.sorted_vel[3 * s];
-          // Block-local voxel coordinates for both staggerings (see PointCoords): integer
-          // along the component's axis (0..7 for a particle of this block), half-integer
-          // across it (-1..7).
-          int bi[3], bh[3];
-          float fi[3], fh[3];
+  // (1) Scatter.
+  for_range(ws.blocks.size(), 1, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k) {
+      const std::size_t b = ws.blocks[k];
+      float* win = ws.windows.data() + k * kWin;
+      std::fill(win, win + kWin, 0.0f);
+      const Int3 o = topo.origin(b);
+      const double org[3] = {static_cast<double>(o.x), static_cast<double>(o.y), static_cast<double>(o.z)};
+      const auto [s0, s1] = block_particles(bins, b);
+      for (uint32_t s = s0; s < s1; ++s) {
+        const float* p = &bins.sorted_pos[3 * s];
+        const float* v = &bins.sorted_vel[3 * s];
+        // Block-local voxel coordinates for both staggerings (see PointCoords): integer
+        // along the component's axis (0..7 for a particle of this block), half-integer
+        // across it (-1..7).
+        int bi[3], bh[3];
+        float fi[3], fh[3];
+        for (int ax = 0; ax < 3; ++ax) {
+          const double g = p[ax] * inv - org[ax];
+          const double fl = std::floor(g), flh = std::floor(g - 0.5);
+          bi[ax] = static_cast<int>(fl);
+          fi[ax] = static_cast<float>(g - fl);
+          bh[ax] = static_cast<int>(flh);
+          fh[ax] = static_cast<float>(g - 0.5 - flh);
+        }
+        for (int a = 0; a < 3; ++a) {
+          int base[3];
+          float f[3];
           for (int ax = 0; ax < 3; ++ax) {
-            const double g = p[ax] * inv - org[ax];
-            const double fl = std::floor(g), flh = std::floor(g - 0.5);
-            bi[ax] = static_cast<int>(fl);
-            fi[ax] = static_cast<float>(g - fl);
-            bh[ax] = static_cast<int>(flh);
-            fh[ax] = static_cast<float>(g - 0.5 - flh);
+            base[ax] = std::clamp(ax == a ? bi[ax] : bh[ax], -1, kBlockDim - 1);  // clamp: float rounding only
+            f[ax] = ax == a ? fi[ax] : fh[ax];
           }
-          for (int a = 0; a < 3; ++a) {
-            int base[3];
-            float f[3];
-            for (int ax = 0; ax < 3; ++ax) {
-              base[ax] = std::clamp(ax == a ? bi[ax] : bh[ax], -1, kBlockDim - 1);  // clamp: float rounding only
-              f[ax] = ax == a ? fi[ax] : fh[ax];
-            }
-            const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
-            float* na = win->num[a];
-            float* da = win->den[a];
-            const float va = v[a];
-            const int l0 = W::index(base[0], base[1], base[2]);
-            for (int c = 0; c < 8; ++c) {
-              const int l = l0 + W::corner(c);
-              const float w = wx[c >> 2] * wy[(c >> 1) & 1] * wz[c & 1];
-              na[l] += w * va;
-              da[l] += w;
-            }
+          const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
+          float* na = win + static_cast<std::size_t>(a) * W::N;
+          float* da = win + static_cast<std::size_t>(3 + a) * W::N;
+          const float va = v[a];
+          const int l0 = W::index(base[0], base[1], base[2]);
+          for (int c = 0; c < 8; ++c) {
+            const int l = l0 + W::corner(c);
+            const float w = wx[c >> 2] * wy[(c >> 1) & 1] * wz[c & 1];
+            na[l] += w * va;
+            da[l] += w;
           }
         }
-        for (std::size_t a = 0; a < 3; ++a) {
-          add_window(topo, b, win->num[a], u[a].data());
-          add_window(topo, b, win->den[a], weight[a].data());
-        }
       }
-    });
-  }
-  for_range(nc, 1 << 14, threaded, [&](std::size_t c0, std::size_t c1) {
-    for (std::size_t a = 0; a < 3; ++a)
-      for (std::size_t c = c0; c < c1; ++c) {
-        const float d = weight[a][c];
-        u[a][c] = d > 0 ? u[a][c] / d : 0.0f;
-      }
+    }
   });
+  // (2) Gather, in colour order, and divide.
+  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t b = b0; b < b1; ++b) {
+      float* num[3];
+      float* den[3];
+      for (std::size_t a = 0; a < 3; ++a) {
+        num[a] = u[a].data() + b * kBlockVoxels;
+        den[a] = weight[a].data() + b * kBlockVoxels;
+        std::fill(num[a], num[a] + kBlockVoxels, 0.0f);
+        std::fill(den[a], den[a] + kBlockVoxels, 0.0f);
+      }
+      const Int3 o = topo.origin(b);
+      const int par[3] = {(o.x >> 3) & 1, (o.y >> 3) & 1, (o.z >> 3) & 1};
+      for (int colour = 0; colour < 8; ++colour) {
+        const int want[3] = {colour >> 2 & 1, colour >> 1 & 1, colour & 1};
+        // Offsets of this colour: 0 along an axis of equal parity, else -1 and +1.
+        int offs[3][2], noff[3];
+        for (int ax = 0; ax < 3; ++ax) {
+          if (want[ax] == par[ax]) {
+            offs[ax][0] = 0;
+            noff[ax] = 1;
+          } else {
+            offs[ax][0] = -1;
+            offs[ax][1] = 1;
+            noff[ax] = 2;
+          }
+        }
+        for (int i = 0; i < noff[0]; ++i)
+          for (int j = 0; j < noff[1]; ++j)
+            for (int k = 0; k < noff[2]; ++k) {
+              const int d[3] = {offs[0][i], offs[1][j], offs[2][k]};
+              const int nbk = topo.neighbour(b, d[0], d[1], d[2]);
+              if (nbk < 0 || ws.slot[static_cast<std::size_t>(nbk)] < 0) continue;
+              const float* win = ws.windows.data() + static_cast<std::size_t>(ws.slot[static_cast<std::size_t>(nbk)]) * kWin;
+              // This block's cells that the neighbour's window covers: all along an axis
+              // of offset 0, the first layer for -1 (the neighbour's cell 8), the last for +1.
+              int lo[3], hi[3];
+              for (int ax = 0; ax < 3; ++ax) {
+                lo[ax] = d[ax] > 0 ? kBlockDim - 1 : 0;
+                hi[ax] = d[ax] < 0 ? 0 : kBlockDim - 1;
+              }
+              for (std::size_t a = 0; a < 6; ++a) {
+                const float* src = win + a * W::N;
+                float* dst = a < 3 ? num[a] : den[a - 3];
+                for (int x = lo[0]; x <= hi[0]; ++x)
+                  for (int y = lo[1]; y <= hi[1]; ++y) {
+                    const int srow = W::index(x - kBlockDim * d[0], y - kBlockDim * d[1], 0) - kBlockDim * d[2];
+                    float* drow = dst + local_index(x, y, 0);
+                    for (int z = lo[2]; z <= hi[2]; ++z) drow[z] += src[srow + z];
+                  }
+              }
+            }
+      }
+      for (std::size_t a = 0; a < 3; ++a)
+        for (int l = 0; l < kBlockVoxels; ++l) {
+          const float dd = den[a][l];
+          num[a][l] = dd > 0 ? num[a][l] / dd : 0.0f;
+        }
+    }
+  });
+}
+
+std::size_t P2GWorkspace::memory_bytes() const {
+  return windows.capacity() * sizeof(float) + (slot.capacity() + blocks.capacity()) * 4;
 }
 
 // G2P and advection walk the blocks and, in each, its particles in bin order (sorted by

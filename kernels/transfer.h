@@ -7,8 +7,8 @@
 // count. Each block works on its own particles (ParticleBins, sorted by cell: a block's
 // particles are one range) through a dense window of its faces plus a margin: G2P and
 // advection read the window (gathers; each particle written once); P2G scatters into the
-// block's window and adds it to the grid, blocks taken in 8 parity colours so that no
-// two windows of a colour overlap (each face's sum in a fixed order); the level set reads
+// block's window, then each block gathers its faces from the windows covering them, in a
+// fixed (colour) order, so each face's sum has a fixed order; the level set reads
 // the particles of each voxel's 27 cells.
 //
 // Why hand-written: OpenVDB's generic point tools were measured too slow for the per-step
@@ -42,10 +42,21 @@ void particle_cells(double h, std::span<const Vec3f> pos, std::vector<Int3>& cel
 void bin_particles(const SparseTopology& topo, double h, std::span<const Vec3f> pos,
                    std::span<const Vec3f> vel, ParticleBins& bins, bool threaded = true);
 
+// Scratch of particles_to_grid, kept across calls by the engine: one face window per block
+// with particles (24 KB each).
+struct P2GWorkspace {
+  std::vector<float> windows;
+  std::vector<int32_t> slot;     // block -> its window, -1: no particles
+  std::vector<uint32_t> blocks;  // window -> its block
+  std::size_t memory_bytes() const;
+};
+
 // Trilinear particle-to-face transfer: u = sum(w v) / sum(w) on faces with sum(w) > 0,
-// else 0; `weight` receives sum(w). Resizes the arrays to topo.num_cells().
+// else 0; `weight` receives sum(w). Resizes the arrays to topo.num_cells(). Without a
+// workspace, one is allocated for the call.
 void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins& bins,
-                       FaceArrays& u, FaceArrays& weight, bool threaded = true);
+                       FaceArrays& u, FaceArrays& weight, bool threaded = true,
+                       P2GWorkspace* workspace = nullptr);
 
 // Trilinear interpolation of the MAC field at x (faces of unallocated blocks count 0).
 // `hint` is the block of x or one next to it (-1: none).

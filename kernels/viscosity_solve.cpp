@@ -8,33 +8,13 @@
 #include <algorithm>
 #include <cmath>
 
+#include "kernels/det_sum.h"
 #include "kernels/error.h"
 
 namespace decant::kernels {
 namespace {
 
-constexpr std::size_t kChunk = 4096;
 constexpr std::size_t kNc = kBlockVoxels;
-
-
-// Sum of f(i) over [0, n): fixed chunks summed in order, so the same for any thread count
-// (the pattern of kernels/pressure.cpp).
-template <class F>
-double det_sum(std::size_t n, bool threaded, F&& f) {
-  const std::size_t nchunks = (n + kChunk - 1) / kChunk;
-  std::vector<double> part(nchunks, 0.0);
-  for_range(nchunks, 1, threaded, [&](std::size_t c0, std::size_t c1) {
-    for (std::size_t c = c0; c < c1; ++c) {
-      double s = 0;
-      const std::size_t e = std::min(n, (c + 1) * kChunk);
-      for (std::size_t i = c * kChunk; i < e; ++i) s += f(i);
-      part[c] = s;
-    }
-  });
-  double s = 0;
-  for (double p : part) s += p;
-  return s;
-}
 
 // Global index of the cell at offset (d[0], d[1], d[2]) in {-1,0,1}^3 from local cell l of
 // block b, or -1 if that block is not allocated.

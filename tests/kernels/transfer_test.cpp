@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
@@ -44,7 +45,7 @@ Blob random_blob(std::size_t n, unsigned seed) {
 
 // The counting sort is stable: cells ascend, and inside a cell original indices ascend.
 TEST(Bins, StableSortByCell) {
-  Blob s = random_blob(5000, 1);
+  Blob s = random_blob(40000, 1);  // more than two chunks of 16384
   ASSERT_EQ(s.bins.order.size(), s.pos.size());
   for (std::size_t k = 1; k < s.bins.order.size(); ++k) {
     const uint32_t a = s.bins.order[k - 1], b = s.bins.order[k];
@@ -54,6 +55,16 @@ TEST(Bins, StableSortByCell) {
     const uint32_t c = s.bins.cell[i];
     EXPECT_LE(s.bins.cell_start[c], s.bins.cell_start[c + 1]);
   }
+  // Every cell's range holds exactly its particles, and serial binning gives the same arrays.
+  ASSERT_EQ(s.bins.cell_start.size(), s.topo.num_cells() + 1);
+  ASSERT_EQ(s.bins.cell_start.back(), s.pos.size());
+  for (std::size_t c = 0; c < s.topo.num_cells(); ++c)
+    for (uint32_t k = s.bins.cell_start[c]; k < s.bins.cell_start[c + 1]; ++k) ASSERT_EQ(s.bins.cell[s.bins.order[k]], c);
+  ParticleBins serial;
+  bin_particles(s.topo, s.h, s.pos, s.vel, serial, false);
+  EXPECT_EQ(serial.order, s.bins.order);
+  EXPECT_EQ(serial.cell_start, s.bins.cell_start);
+  EXPECT_EQ(serial.sorted_pos, s.bins.sorted_pos);
 }
 
 TEST(Topology, DilationOfOneCell) {
@@ -128,6 +139,89 @@ TEST(ParticlesToGrid, MatchesPerParticleDefinitionAndIsThreadIndependent) {
       }
     }
   EXPECT_GT(faces, 10000u);
+}
+
+// The two-pass P2G (each block's window, then each block gathering the windows that cover
+// it in colour order) gives the same floats as the 8-phase version it replaced: colour by
+// colour (parity of the block coordinates), each block's window (its particles in bin
+// order) added into the arrays, then divided. Written out here as that reference.
+TEST(ParticlesToGrid, SameSumsAsColourPhases) {
+  Blob s = random_blob(30000, 21);
+  P2GWorkspace ws;
+  FaceArrays u, w;
+  particles_to_grid(s.topo, s.h, s.bins, u, w, true, &ws);
+  std::array<std::vector<float>, 3> num, den;
+  for (std::size_t a = 0; a < 3; ++a) {
+    num[a].assign(s.topo.num_cells(), 0.0f);
+    den[a].assign(s.topo.num_cells(), 0.0f);
+  }
+  const double inv = 1.0 / s.h;
+  auto widx = [](int x, int y, int z) { return ((x + 1) * 10 + (y + 1)) * 10 + (z + 1); };
+  for (int colour = 0; colour < 8; ++colour)
+    for (std::size_t b = 0; b < s.topo.num_blocks(); ++b) {
+      const Int3 o = s.topo.origin(b);
+      if ((((o.x >> 3) & 1) << 2 | ((o.y >> 3) & 1) << 1 | ((o.z >> 3) & 1)) != colour) continue;
+      const uint32_t s0 = s.bins.cell_start[b * 512], s1 = s.bins.cell_start[(b + 1) * 512];
+      if (s0 == s1) continue;
+      std::vector<float> wn(3000, 0.0f), wd(3000, 0.0f);
+      const double org[3] = {double(o.x), double(o.y), double(o.z)};
+      for (uint32_t k = s0; k < s1; ++k) {
+        const float* p = &s.bins.sorted_pos[3 * k];
+        const float* v = &s.bins.sorted_vel[3 * k];
+        int bi[3], bh[3];
+        float fi[3], fh[3];
+        for (int ax = 0; ax < 3; ++ax) {
+          const double g = p[ax] * inv - org[ax];
+          const double fl = std::floor(g), flh = std::floor(g - 0.5);
+          bi[ax] = static_cast<int>(fl);
+          fi[ax] = static_cast<float>(g - fl);
+          bh[ax] = static_cast<int>(flh);
+          fh[ax] = static_cast<float>(g - 0.5 - flh);
+        }
+        for (int a = 0; a < 3; ++a) {
+          int base[3];
+          float f[3];
+          for (int ax = 0; ax < 3; ++ax) {
+            base[ax] = std::clamp(ax == a ? bi[ax] : bh[ax], -1, 7);
+            f[ax] = ax == a ? fi[ax] : fh[ax];
+          }
+          const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
+          for (int c = 0; c < 8; ++c) {
+            const int l = 1000 * a + widx(base[0] + (c >> 2), base[1] + ((c >> 1) & 1), base[2] + (c & 1));
+            const float wt = wx[c >> 2] * wy[(c >> 1) & 1] * wz[c & 1];
+            wn[static_cast<std::size_t>(l)] += wt * v[a];
+            wd[static_cast<std::size_t>(l)] += wt;
+          }
+        }
+      }
+      for (int a = 0; a < 3; ++a)
+        for (int x = -1; x <= 8; ++x)
+          for (int y = -1; y <= 8; ++y)
+            for (int z = -1; z <= 8; ++z) {
+              const long id = s.topo.cell_index({o.x + x, o.y + y, o.z + z}, -1);
+              if (id < 0) continue;
+              const std::size_t l = static_cast<std::size_t>(1000 * a + widx(x, y, z));
+              num[static_cast<std::size_t>(a)][static_cast<std::size_t>(id)] += wn[l];
+              den[static_cast<std::size_t>(a)][static_cast<std::size_t>(id)] += wd[l];
+            }
+    }
+  std::size_t nonzero = 0;
+  for (std::size_t a = 0; a < 3; ++a)
+    for (std::size_t id = 0; id < s.topo.num_cells(); ++id) {
+      const float d = den[a][id];
+      const float ref = d > 0 ? num[a][id] / d : 0.0f;
+      ASSERT_EQ(w[a][id], d) << "component " << a << " face " << id;
+      ASSERT_EQ(u[a][id], ref) << "component " << a << " face " << id;
+      nonzero += d > 0 ? 1 : 0;
+    }
+  EXPECT_GT(nonzero, 8000u);
+  // A second call through the same workspace (now sized) gives the same floats.
+  FaceArrays u2, w2;
+  particles_to_grid(s.topo, s.h, s.bins, u2, w2, false, &ws);
+  for (std::size_t a = 0; a < 3; ++a) {
+    ASSERT_EQ(u2[a], u[a]);
+    ASSERT_EQ(w2[a], w[a]);
+  }
 }
 
 // A uniform velocity transfers exactly (a weighted mean of equal values), and G2P of it
