@@ -116,8 +116,8 @@ int run_engine_only(const planner::PouringProblem& problem, const planner::Liqui
     std::printf("seeded particles within 0.1 voxel of a solid: %d\n", inside);
   }
   engine::Simulator sim(model, engine::make_state(*model, start));
-  std::printf("%6s %4s %6s %8s %8s %5s %5s %7s %8s %8s\n", "step", "sub", "blocks", "active", "cells", "p_it", "v_it", "vmax",
-              "ms", "cpu_ms");
+  std::printf("%6s %4s %6s %8s %8s %5s %5s %7s %7s %5s %8s %8s\n", "step", "sub", "blocks", "active", "cells", "p_it", "v_it",
+              "vmax", "vcfl", "cfl", "ms", "cpu_ms");
   std::vector<double> ms, cpu;
   const double w0 = process_cpu();
   const auto t0 = std::chrono::steady_clock::now();
@@ -127,8 +127,9 @@ int run_engine_only(const planner::PouringProblem& problem, const planner::Liqui
     cpu.push_back(1e3 * (process_cpu() - c0));
     ms.push_back(1e3 * st.seconds);
     if ((i + 1) % every == 0)
-      std::printf("%6d %4d %6zu %8zu %8zu %5d %5d %7.3f %8.2f %8.2f\n", i + 1, st.substeps, st.blocks, st.active_voxels, st.liquid_cells,
-                  st.pressure_iterations, st.viscosity_iterations, st.max_speed, ms.back(), cpu.back());
+      std::printf("%6d %4d %6zu %8zu %8zu %5d %5d %7.3f %7.3f %5.2f %8.2f %8.2f\n", i + 1, st.substeps, st.blocks,
+                  st.active_voxels, st.liquid_cells, st.pressure_iterations, st.viscosity_iterations, st.max_speed,
+                  st.cfl_speed, st.max_cfl, ms.back(), cpu.back());
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double cpu_total = process_cpu() - w0;
@@ -140,6 +141,18 @@ int run_engine_only(const planner::PouringProblem& problem, const planner::Liqui
   std::printf("engine pass: %d steps in %.1f s wall, %.1f s CPU (busy cores %.2f); ms/step median %.2f, CPU ms/step median %.2f\n",
               q.steps() - 1, wall, cpu_total, cpu_total / std::max(1e-9, wall), med(ms), med(cpu));
   print_medians(sim.state().history);
+  // The CFL split over the pass: substeps, and what advection did against the limit.
+  long substeps = 0, split_steps = 0;
+  std::size_t overruns = 0;
+  double max_cfl = 0;
+  for (const engine::StepStats& s : sim.state().history) {
+    substeps += s.substeps;
+    split_steps += s.substeps > 1 ? 1 : 0;
+    overruns += s.cfl_overruns;
+    max_cfl = std::max(max_cfl, s.max_cfl);
+  }
+  std::printf("cfl: %ld substeps in %zu steps (%ld steps split), max cfl %.2f voxels, %zu overruns (particle-substeps > %.1f)\n",
+              substeps, sim.state().history.size(), split_steps, max_cfl, overruns, model->cfl);
   return 0;
 }
 

@@ -39,6 +39,9 @@ struct StepStats {
   double viscosity_residual = 0;    // kViscosity: max final relative residual over substeps
   std::size_t stuck_particles = 0;  // push-out found no solid normal (deep inside a solid)
   double max_speed = 0;             // m/s, particles, at the start of the last substep
+  double cfl_speed = 0;             // m/s, the particles' speed the CFL split bounded in the
+                                    // last substep: max_speed, or the fastest once the fastest
+                                    // 0.1% are set aside where max_speed would split (simulator.cpp)
   double max_solid_speed = 0;       // m/s, bound of any solid's surface speed in this step
                                     // (kernels::max_surface_speed); enters the CFL limit
   std::array<double, kNodeCount> node_seconds{};  // wall time per node, summed over substeps

@@ -10,6 +10,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <mutex>
 
 #include "engine/faults.h"
@@ -154,6 +155,39 @@ void wait_for_steps(flow::graph& g) {
 
 std::span<const float> floats(const std::vector<Vec3f>& v) {
   return {reinterpret_cast<const float*>(v.data()), v.size() * 3};
+}
+
+// The largest squared particle speed (exact: a max of floats).
+float max_speed2(const std::vector<Vec3f>& v) {
+  return tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, v.size(), 4096), 0.0f,
+      [&](const tbb::blocked_range<std::size_t>& r, float acc) {
+        for (std::size_t i = r.begin(); i < r.end(); ++i) acc = std::max(acc, kernels::dot(v[i], v[i]));
+        return acc;
+      },
+      [](float a, float b) { return std::max(a, b); });
+}
+
+// The particles' speed the CFL split bounds (squared): the (k+1)-th largest with k =
+// n / kCflOutliers, i.e. the fastest particle once the fastest 0.1% are set aside (below
+// 1000 particles: the fastest). Why not the fastest: a few particles at a time carry
+// speeds the grid does not have (FLIP noise; a face beside a wall that the projection
+// leaves ill-determined), and advection moves them with the grid. In the paper bottle
+// before the pour (60k particles, steps 1-250) the bulk moves at 0.23-0.31 m/s (99.9th
+// percentile) while the fastest reaches 0.7-1.1 m/s at 1-15 particles every few steps:
+// the fastest alone split about one step in three for them. What advection then does is
+// measured, not assumed: count_cfl_overruns (faults.h) counts every particle that moved
+// more than cfl voxels.
+constexpr std::size_t kCflOutliers = 1000;
+float cfl_speed2(const std::vector<Vec3f>& v, bool threaded) {
+  const std::size_t n = v.size(), k = n / kCflOutliers;
+  if (k == 0) return max_speed2(v);
+  std::vector<float> s(n);
+  kernels::for_range(n, 1 << 14, threaded, [&](std::size_t b, std::size_t e) {
+    for (std::size_t i = b; i < e; ++i) s[i] = kernels::dot(v[i], v[i]);
+  });
+  std::nth_element(s.begin(), s.begin() + static_cast<std::ptrdiff_t>(k), s.end(), std::greater<float>());
+  return s[k];
 }
 
 }  // namespace
@@ -476,25 +510,25 @@ const StepStats& Simulator::step() {
   double t = 0;
   st.min_substep_dt = T;
   while (t < T * (1 - 1e-12)) {
-    // CFL: the fastest particle moves at most model.cfl voxels per substep (the max of
-    // floats is exact, so the split does not depend on the thread count).
-    const std::size_t n = state_.velocity.size();
-    const float vmax2 = tbb::parallel_reduce(
-        tbb::blocked_range<std::size_t>(0, n, 4096), 0.0f,
-        [&](const tbb::blocked_range<std::size_t>& r, float acc) {
-          for (std::size_t i = r.begin(); i < r.end(); ++i) acc = std::max(acc, kernels::dot(state_.velocity[i], state_.velocity[i]));
-          return acc;
-        },
-        [](float a, float b) { return std::max(a, b); });
-    st.max_speed = std::sqrt(static_cast<double>(vmax2));
-    const double vmax = std::max(st.max_speed, st.max_solid_speed);
-    // Largest dt with (vmax + |g| dt) dt <= cfl h: gravity's gain within the substep counts.
+    // CFL: the liquid moves at most model.cfl voxels per substep (cfl_speed explains the
+    // bound; the max of floats and the k-th largest are exact, so the split does not
+    // depend on the thread count).
     const double g = m.gravity.norm(), d = m.cfl * h;
-    const double limit = (vmax > 0 || g > 0) ? 2 * d / (vmax + std::sqrt(vmax * vmax + 4 * g * d)) : T;
+    auto limit_at = [&](double v) { return (v > 0 || g > 0) ? 2 * d / (v + std::sqrt(v * v + 4 * g * d)) : T; };
+    st.max_speed = std::sqrt(static_cast<double>(max_speed2(state_.velocity)));
+    st.cfl_speed = st.max_speed;
+    // The rest of the step fits one substep at the fastest particle's speed: no need to
+    // look further (the common case, and every step of the dam break).
+    if (limit_at(std::max(st.max_speed, st.max_solid_speed)) < T - t)
+      st.cfl_speed = std::sqrt(static_cast<double>(cfl_speed2(state_.velocity, m.threaded)));
+    const double vmax = std::max(st.cfl_speed, st.max_solid_speed);
+    // Largest dt with (vmax + |g| dt) dt <= cfl h: gravity's gain within the substep counts.
+    const double limit = limit_at(vmax);
     double dt = T - t;
     if (limit < dt) dt = (t + 2 * limit >= T) ? 0.5 * (T - t) : limit;
     DECANT_CHECK(st.substeps < m.max_substeps, "liquid simulation: step ", st.step, ", kernel 'advect' (CFL split): needs more than ",
-                 m.max_substeps, " substeps (max particle speed ", st.max_speed, " m/s, max solid speed ",
+                 m.max_substeps, " substeps (particle speed ", st.cfl_speed, " m/s, the fastest ", st.max_speed,
+                 " m/s, max solid speed ",
                  st.max_solid_speed, " m/s, at CFL ", m.cfl, ")");
     G.substep = st.substeps;
     run_substep(dt, t / T, (t + dt) / T, motions);

@@ -146,3 +146,82 @@ TEST(SimulatorErrors, GraphErrorRepeatsOnTheNextStep) {
     EXPECT_EQ(sim.state().step, 0);
   }
 }
+
+namespace {
+
+// A 10 x 10 x 10-voxel block of liquid in free space (no gravity, no solids, no walls) at
+// voxel 0.02 m, step 0.01 s, CFL 2 voxels (0.04 m per substep): 8,000 particles moving at
+// `v` along x, and `noisy` of them at v + 5 m/s.
+std::pair<std::shared_ptr<FluidModel>, FluidState> drifting_block(double v, int noisy) {
+  auto model = std::make_shared<FluidModel>();
+  model->voxel_size = 0.02;
+  model->step_dt = 0.01;
+  model->cfl = 2.0;
+  model->gravity = Eigen::Vector3d::Zero();
+  model->flip_ratio = 1.0;  // FLIP: the particles keep their noise; the grid averages it out
+  const Eigen::Vector3d a(0.1, 0.1, 0.1), b(0.3, 0.3, 0.3);
+  kernels::SeedOptions so;
+  so.jitter = 0;
+  FluidState s = make_state(*model, kernels::seed_particles([&](const Eigen::Vector3d& x) { return kernels::sdf::box(x, a, b); },
+                                                           Eigen::AlignedBox3d(a, b), model->voxel_size, so));
+  for (Vec3f& u : s.velocity) u = {static_cast<float>(v), 0.0f, 0.0f};
+  // Up to 27: the particles nearest a 3 x 3 x 3 lattice 2.5-10 voxels from the faces;
+  // more: every (n / noisy)-th particle.
+  for (int k = 0; k < noisy && noisy > 27; ++k) s.velocity[static_cast<std::size_t>(k) * (s.position.size() / noisy)].x += 5.0f;
+  for (int k = 0; k < noisy && noisy <= 27; ++k) {
+    const Eigen::Vector3d c = a + Eigen::Vector3d(0.05 + 0.03 * (k % 3), 0.05 + 0.03 * ((k / 3) % 3), 0.05 + 0.09 * (k / 9));
+    std::size_t best = 0;
+    for (std::size_t i = 0; i < s.position.size(); ++i)
+      if ((Eigen::Vector3d(s.position[i].x, s.position[i].y, s.position[i].z) - c).norm() <
+          (Eigen::Vector3d(s.position[best].x, s.position[best].y, s.position[best].z) - c).norm())
+        best = i;
+    s.velocity[best].x += 5.0f;
+  }
+  return {model, std::move(s)};
+}
+
+}  // namespace
+
+// Known answer: a block moving uniformly at v needs ceil(v T / (cfl h)) substeps per step
+// (the split's largest substep moves exactly cfl voxels), here v = 9.6 m/s: 2.4 -> 3, and
+// no particle moves more than cfl voxels (1e-4 for float positions).
+TEST(SceneCfl, UniformBlockNeedsCeilOfItsCourantNumber) {
+  auto [model, state] = drifting_block(9.6, 0);
+  ASSERT_EQ(state.num_particles(), 8000u);
+  Simulator sim(model, std::move(state));
+  for (int i = 0; i < 3; ++i) {
+    const StepStats& st = sim.step();
+    EXPECT_EQ(st.substeps, 3) << "step " << i;
+    EXPECT_NEAR(st.cfl_speed, 9.6, 1e-4) << "step " << i;
+    EXPECT_LE(st.max_cfl, 2.0 * (1 + 1e-4)) << "step " << i;
+  }
+}
+
+// The split bounds what the liquid does, not its fastest particle: 7 of the 8,000
+// particles (below the 0.1% set aside) carry 5 m/s of FLIP noise on top of the block's 1
+// m/s, so the fastest (6 m/s: 1.5 cfl per step) would split every step in two. Each
+// shares its faces with ~8 particles' weight, so P2G and the projection leave the grid
+// near 1 m/s: the steps run in one substep, and what advection does stays within cfl
+// voxels (no overrun), while the noisy particles keep their speed (FLIP).
+TEST(SceneCfl, ParticleNoiseTheGridAveragesOutDoesNotSplitTheStep) {
+  auto [model, state] = drifting_block(1.0, 7);
+  Simulator sim(model, std::move(state));
+  for (int i = 0; i < 4; ++i) {
+    const StepStats& st = sim.step();
+    EXPECT_GT(st.max_speed, 5.0) << "step " << i;  // the particles keep their noise (FLIP)
+    EXPECT_LT(st.cfl_speed, 1.5) << "step " << i;
+    EXPECT_EQ(st.substeps, 1) << "step " << i;
+    EXPECT_EQ(st.cfl_overruns, 0u) << "step " << i;
+    EXPECT_LE(st.max_cfl, 2.0) << "step " << i;
+  }
+}
+
+// ... but a fast part of the liquid that is more than the 0.1% set aside splits the step:
+// the same block with 80 noisy particles (1%) runs two substeps.
+TEST(SceneCfl, AFastPartOfTheLiquidSplitsTheStep) {
+  auto [model, state] = drifting_block(1.0, 80);
+  Simulator sim(model, std::move(state));
+  const StepStats& st = sim.step();
+  EXPECT_GT(st.cfl_speed, 5.9);  // the last substep's (the first's is 6.0 m/s)
+  EXPECT_EQ(st.substeps, 2);
+}
