@@ -35,6 +35,8 @@ inline long step(const SparseTopology& t, std::size_t b, Int3 l, int axis, int s
 constexpr int kAlpha[3] = {0, 0, 1};
 constexpr int kBeta[3] = {1, 2, 2};
 constexpr int pair_of(int a, int b) { return a + b - 1; }  // a != b
+// Compact-index step of one cell along x, y, z inside a block (local_index).
+constexpr std::size_t kStride[3] = {64, 8, 1};
 
 inline double liquid_fraction(double phi, double h) { return std::clamp(0.5 - phi / h, 0.0, 1.0); }
 
@@ -67,7 +69,7 @@ long ViscositySystem::loc(long global) const { return compact(slot_, global); }
 
 std::size_t ViscositySystem::memory_bytes() const {
   std::size_t s = (wc_.capacity() + phi_eff_.capacity()) * 4 + solid_cell_.capacity() + work_slots_.capacity() * 4 +
-                  work_cells_.capacity() * 2 + work_count_.capacity() * 4 +
+                  work_cells_.capacity() * 2 + work_nbr_.capacity() * 4 + work_count_.capacity() * 4 +
                   (slot_.capacity() + rel_blocks_.capacity() + slot_nbr_.capacity()) * 4;
   for (std::size_t k = 0; k < 3; ++k)
     s += kind_[k].capacity() + (X_[k].capacity() + Tc_[k].capacity() + Te_[k].capacity()) * 8 +
@@ -150,6 +152,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
     Te_[a].assign(ncr, 0.0);
   }
   work_cells_.resize(ncr);
+  work_nbr_.resize(6 * ncr);
   work_count_.assign(nr, 0);
   // 1. Solid cells (mean open fraction of the six faces < 1/2) and Dirichlet faces.
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
@@ -190,8 +193,14 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
     }
   });
   auto pe = [&](long i) { return i >= 0 ? static_cast<double>(phi_eff_[static_cast<std::size_t>(i)]) : h; };
+  // Cells at least this far from the liquid (phi_eff) carry no liquid fraction, nor do
+  // the faces and edges whose cells all are (skip_far_cells).
+  const float far = static_cast<float>(0.5 * h * (1 + 1e-5));
   // 3. Stress weights of cells and edges, wall distance fractions, work slots.
   std::vector<uint8_t> work(nr, 0);
+  // Per cell: clear of the liquid and without stress (phi_eff >= far, wc = we = 0): a
+  // face can be an unknown only beside such a cell's opposite (step 4).
+  std::vector<uint8_t> clear(ncr, 0);
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
       const std::size_t b = rel_blocks_[k];
@@ -199,6 +208,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       for (int l = 0; l < kBlockVoxels; ++l) {
         const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
+        const int lcs[3] = {lc.x, lc.y, lc.z};
         const double vc = liquid_fraction(pe(static_cast<long>(i)), h);
         wc_[i] = static_cast<float>(2.0 * kappa * mu(static_cast<long>(c)) * vc);
         any = any || wc_[i] > 0;
@@ -208,6 +218,15 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           ca_[pk][i] = 1.0f;
           cb_[pk][i] = 1.0f;
           const int al = kAlpha[p], be = kBeta[p];
+          // An edge whose four cells are all beyond h/2 of the liquid has no volume (ve =
+          // 0 below, exactly: the margin keeps the rounded mean above h/2): within the
+          // block that is four loads, not three neighbour lookups (most cells of the
+          // relevant blocks are air).
+          if (opt.skip_far_cells && lcs[al] > 0 && lcs[be] > 0) {
+            const std::size_t sa = kStride[al], sb = kStride[be];
+            if (phi_eff_[i] >= far && phi_eff_[i - sa] >= far && phi_eff_[i - sb] >= far && phi_eff_[i - sa - sb] >= far)
+              continue;
+          }
           int da[3] = {0, 0, 0}, db[3] = {0, 0, 0};
           da[al] = -1;
           db[be] = -1;
@@ -249,8 +268,17 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       uint32_t nw = 0;
       for (int l = 0; l < kBlockVoxels; ++l) {
         const std::size_t i = k * kNc + static_cast<std::size_t>(l);
-        if (wc_[i] > 0 || we_[0][i] > 0 || we_[1][i] > 0 || we_[2][i] > 0)
-          work_cells_[k * kNc + nw++] = static_cast<uint16_t>(l);
+        const bool stressed = wc_[i] > 0 || we_[0][i] > 0 || we_[1][i] > 0 || we_[2][i] > 0;
+        clear[i] = !stressed && phi_eff_[i] >= far ? 1 : 0;
+        if (!stressed) continue;
+        // The strains' neighbours, looked up once here instead of in every PCG iteration.
+        const Int3 lc = local_coord(l);
+        const std::size_t w = k * kNc + nw;
+        for (int a = 0; a < 3; ++a) {
+          work_nbr_[6 * w + static_cast<std::size_t>(a)] = static_cast<int32_t>(step_slot(slot_nbr_, k, lc, a, 1));
+          work_nbr_[6 * w + 3 + static_cast<std::size_t>(a)] = static_cast<int32_t>(step_slot(slot_nbr_, k, lc, a, -1));
+        }
+        work_cells_[k * kNc + nw++] = static_cast<uint16_t>(l);
       }
       work_count_[k] = nw;
     }
@@ -294,6 +322,12 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       for (int l = 0; l < kBlockVoxels; ++l) {
         const std::size_t i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
+        // A face (i, a) is an unknown only through a liquid fraction or stress at i, at
+        // i - e_a or at i + e_b (the tests below): none of them where the cell and its six
+        // neighbours are clear (inside the block: cells on its faces take the full path).
+        if (opt.skip_far_cells && lc.x > 0 && lc.x < 7 && lc.y > 0 && lc.y < 7 && lc.z > 0 && lc.z < 7 && clear[i] &&
+            clear[i - 64] && clear[i + 64] && clear[i - 8] && clear[i + 8] && clear[i - 1] && clear[i + 1])
+          continue;
         for (int a = 0; a < 3; ++a) {
           const std::size_t ax = static_cast<std::size_t>(a);
           if (kind_[ax][i] == 1) continue;
@@ -420,13 +454,9 @@ void ViscositySystem::strains(bool threaded) {
       for (uint32_t t = 0; t < work_count_[k]; ++t) {
         const int l = work_cells_[k * kNc + t];
         const std::size_t i = k * kNc + static_cast<std::size_t>(l);
-        const Int3 lc = local_coord(l);
-        long up[3], lo[3];
-        for (int a = 0; a < 3; ++a) {
-          up[a] = step_slot(slot_nbr_, k, lc, a, 1);
-          lo[a] = step_slot(slot_nbr_, k, lc, a, -1);
-        }
-        auto X = [&](int a, long j) { return j >= 0 ? X_[static_cast<std::size_t>(a)][static_cast<std::size_t>(j)] : 0.0; };
+        const int32_t* up = &work_nbr_[6 * (k * kNc + t)];
+        const int32_t* lo = up + 3;
+        auto X = [&](int a, int32_t j) { return j >= 0 ? X_[static_cast<std::size_t>(a)][static_cast<std::size_t>(j)] : 0.0; };
         const double wc = wc_[i];
         for (int a = 0; a < 3; ++a)
           Tc_[static_cast<std::size_t>(a)][i] = wc * (X(a, up[a]) - X_[static_cast<std::size_t>(a)][i]);

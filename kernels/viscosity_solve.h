@@ -92,6 +92,11 @@ struct ViscosityOptions {
   double solid_threshold = 0.5;  // faces with open fraction below this are Dirichlet (solid)
   double theta_min = 0.1;      // floor of the wall distance fraction (bounds 1/theta)
   double min_mass = 1e-3;      // mass floor of unknown faces in air next to stressed liquid
+  // Skip the set-up's per-cell work where a cell and its neighbours are clear of the
+  // liquid (phi beyond h/2: no liquid fraction, no stress), which is most cells of the
+  // blocks next to the liquid. The result is bitwise the same; false runs every cell's
+  // full path (the reference the tests compare with).
+  bool skip_far_cells = true;
 };
 
 struct ViscosityResult {
@@ -154,6 +159,7 @@ class ViscositySystem {
   std::vector<uint32_t> work_slots_;        // slots holding a nonzero stress weight
   std::vector<uint16_t> work_cells_;        // per slot (at k * 512): local cells with a weight
   std::vector<uint32_t> work_count_;        // per slot: how many
+  std::vector<int32_t> work_nbr_;           // per work cell (at 6 (k * 512 + t)): compact cell + e_a, then - e_a
   std::vector<uint8_t> row_axis_;
   std::vector<uint32_t> row_cell_, row_loc_;  // global and compact cell of each unknown
   std::vector<int32_t> row_nbr_;            // 3 per row (compact): cell - e_a, cell + e_b1, cell + e_b2

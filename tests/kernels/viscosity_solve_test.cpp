@@ -317,6 +317,42 @@ TEST(ViscositySolve, DeterministicAcrossThreadCounts) {
   }
 }
 
+// The set-up's skip of cells clear of the liquid (ViscosityOptions::skip_far_cells) is an
+// exact shortcut: against every cell's full path, the same unknowns, iterations, residual
+// and velocities, bitwise, for both preconditioners. The case has what the skip decides
+// on: a ball of liquid on a floor (Dirichlet faces, wall edges) plus a thin sheet across
+// a block (cells clear of the liquid on both sides of it), random velocities.
+TEST(ViscositySolve, SkippingCellsClearOfTheLiquidIsBitwiseTheFullSetUp) {
+  auto run = [](bool skip, ViscosityPreconditioner pre) {
+    SolidSet walls;
+    walls.walls = {true, Eigen::Vector3d(-1, -1, -0.31), Eigen::Vector3d(1, 1, 1)};
+    Grid g({-12, -12, -12}, {12, 12, 12}, 0.025,
+           [](const Eigen::Vector3d& x) {
+             const double sheet = std::abs(x.z() - 0.2) - 0.02;
+             return std::min(ball(x, Eigen::Vector3d(0, 0, -0.1), 0.2), sheet);
+           },
+           &walls);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> d(-1, 1);
+    for (auto& a : g.u)
+      for (float& x : a) x = d(rng);
+    ViscositySystem s;
+    ViscosityOptions o;
+    o.preconditioner = pre;
+    o.skip_far_cells = skip;
+    const ViscosityResult r = solve_viscosity(g.topo, {g.h, 0.01, 1000.0, 5.0, {}}, g.phi, g.fraction, g.u_solid, g.u, o, s);
+    return std::make_pair(r, g.u);
+  };
+  for (ViscosityPreconditioner pre : {ViscosityPreconditioner::kJacobi, ViscosityPreconditioner::kMultigrid}) {
+    const auto a = run(true, pre), b = run(false, pre);
+    EXPECT_GT(a.first.unknowns, 1000u);
+    EXPECT_EQ(a.first.unknowns, b.first.unknowns);
+    EXPECT_EQ(a.first.iterations, b.first.iterations);
+    EXPECT_EQ(a.first.residual, b.first.residual);
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(a.second[static_cast<std::size_t>(k)], b.second[static_cast<std::size_t>(k)]);
+  }
+}
+
 // Bounded iterations (the solver property): a ball of liquid resting on a floor
 // with a random velocity field (every frequency present: the hardest right-hand side),
 // dt = 1/60 s, tolerance 1e-6, at mu from water to 50 Pa s and voxel 0.05 / 0.025 /
