@@ -48,6 +48,14 @@ struct Grid {
     }
     for (auto& f : u) f.assign(nc, 0.0f);
   }
+  // Every face velocity uniform in [-1, 1] from a fixed seed (a right-hand side with
+  // every frequency present).
+  void randomize_velocity(unsigned seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> d(-1, 1);
+    for (auto& a : u)
+      for (float& x : a) x = d(rng);
+  }
   Int3 coord(std::size_t cell) const {
     const Int3 o = topo.origin(cell / kBlockVoxels), c = local_coord(static_cast<int>(cell % kBlockVoxels));
     return {o.x + c.x, o.y + c.y, o.z + c.z};
@@ -166,10 +174,7 @@ TEST(ViscositySolve, DissipationIsNonNegative) {
     s.apply(x, Kx, false);
     EXPECT_GE(dot(x, Kx), -1e-14 * dot(x, x));
   }
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> d(-1, 1);
-  for (auto& a : g.u)
-    for (float& x : a) x = d(rng);
+  g.randomize_velocity(5);
   auto energy = [&] {
     double e = 0;
     for (std::size_t r = 0; r < s.unknowns(); ++r) {
@@ -295,10 +300,7 @@ TEST(ViscositySolve, DeterministicAcrossThreadCounts) {
     walls.walls = {true, Eigen::Vector3d(-1, -1, -0.31), Eigen::Vector3d(1, 1, 1)};
     Grid g({-10, -10, -10}, {10, 10, 10}, 0.025,
            [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0, 0, -0.1), 0.2); }, &walls);
-    std::mt19937 rng(9);
-    std::uniform_real_distribution<float> d(-1, 1);
-    for (auto& a : g.u)
-      for (float& x : a) x = d(rng);
+    g.randomize_velocity(9);
     ViscositySystem s;
     ViscosityOptions o;
     o.preconditioner = pre;
@@ -332,10 +334,7 @@ TEST(ViscositySolve, SkippingCellsClearOfTheLiquidIsBitwiseTheFullSetUp) {
              return std::min(ball(x, Eigen::Vector3d(0, 0, -0.1), 0.2), sheet);
            },
            &walls);
-    std::mt19937 rng(5);
-    std::uniform_real_distribution<float> d(-1, 1);
-    for (auto& a : g.u)
-      for (float& x : a) x = d(rng);
+    g.randomize_velocity(5);
     ViscositySystem s;
     ViscosityOptions o;
     o.preconditioner = pre;
@@ -370,10 +369,7 @@ TEST(ViscositySolve, IterationsStayBoundedAcrossViscosityAndResolution) {
     const int n = static_cast<int>(std::lround(0.25 / h));
     Grid g({-n, -n, -n}, {n, n, n}, h, [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0, 0, -0.02), 0.18); },
            &walls);
-    std::mt19937 rng(5);
-    std::uniform_real_distribution<float> d(-1, 1);
-    for (auto& a : g.u)
-      for (float& x : a) x = d(rng);
+    g.randomize_velocity(5);
     ViscosityOptions o;
     o.preconditioner = pre;
     ViscositySystem s;
@@ -400,10 +396,7 @@ TEST(ViscositySolve, HighViscosityIsStable) {
   walls.walls = {true, Eigen::Vector3d(-1, -1, -0.2), Eigen::Vector3d(1, 1, 1)};
   Grid g({-6, -6, -6}, {6, 6, 6}, 0.05, [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0, 0, -0.05), 0.2); },
          &walls);
-  std::mt19937 rng(2);
-  std::uniform_real_distribution<float> d(-1, 1);
-  for (auto& a : g.u)
-    for (float& x : a) x = d(rng);
+  g.randomize_velocity(2);
   ViscositySystem s;
   ViscosityOptions o;
   o.tolerance = 1e-10;
