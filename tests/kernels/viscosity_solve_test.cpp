@@ -323,14 +323,19 @@ TEST(ViscositySolve, DeterministicAcrossThreadCounts) {
 // exact shortcut: against every cell's full path, the same unknowns, iterations, residual
 // and velocities, bitwise, for both preconditioners. The case has what the skip decides
 // on: a ball of liquid on a floor (Dirichlet faces, wall edges) plus a thin sheet across
-// a block (cells clear of the liquid on both sides of it), random velocities.
+// a block (cells clear of the liquid on both sides of it), random velocities. The sheet's
+// half-thickness puts a whole layer of cell centres on each side at phi = 0.4 h (cells at
+// z = (i + 1/2) h, |z - 0.2| = 1.5 h, minus 1.1 h): cells just inside the skip's h/2
+// threshold, whose z-edges (four cells in the layer) carry liquid fraction 0.1. A
+// threshold set too low (e.g. 0.3 h) skips those edges and changes the result; the ball's
+// cells alone never put four cells of an edge in that band.
 TEST(ViscositySolve, SkippingCellsClearOfTheLiquidIsBitwiseTheFullSetUp) {
   auto run = [](bool skip, ViscosityPreconditioner pre) {
     SolidSet walls;
     walls.walls = {true, Eigen::Vector3d(-1, -1, -0.31), Eigen::Vector3d(1, 1, 1)};
     Grid g({-12, -12, -12}, {12, 12, 12}, 0.025,
            [](const Eigen::Vector3d& x) {
-             const double sheet = std::abs(x.z() - 0.2) - 0.02;
+             const double sheet = std::abs(x.z() - 0.2) - 0.0275;  // 1.1 h: layers at 0.4 h (see above)
              return std::min(ball(x, Eigen::Vector3d(0, 0, -0.1), 0.2), sheet);
            },
            &walls);
