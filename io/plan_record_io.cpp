@@ -55,6 +55,7 @@ nlohmann::json iteration_to_json(const planner::LoopIteration& it) {
     j["trust_weight"] = number(it.trust_weight);
     j["accept_bar"] = number(it.accept_bar);
     j["accepted"] = it.accepted;
+    j["outcome_change"] = number(it.outcome_change);  // in_target − its start iterate's
   }
   j["outcome"] = it.simulated ? outcome_to_json(it.pass.outcome) : nlohmann::json();
   j["seconds"] = {{"simulate", it.pass.simulate_seconds},
@@ -76,6 +77,7 @@ nlohmann::json plan_to_json(const planner::PlanResult& r) {
   j["feasible"] = r.feasible;
   j["infeasible"] = r.infeasible;
   j["converged"] = r.converged;
+  j["stop_reason"] = planner::stop_reason_name(r.stop_reason);  // "" while the loop runs
   j["seconds"] = r.seconds;
   j["iterations"] = nlohmann::json::array();
   for (const auto& it : r.iterations) j["iterations"].push_back(iteration_to_json(it));

@@ -5,12 +5,16 @@
 // initialization passes, iteration 2 carrying the outcome of simulating Q_C2):
 //   {"schema": "decant.plan/1",
 //    "feasible": bool, "infeasible": "...", "converged": bool, "seconds": s,
+//    "stop_reason": "delta_q" (the paper's ‖ΔQ‖ < stop_epsilon) | "outcome" (an accepted
+//                   step moved the fraction in the target by less than stop_outcome) |
+//                   "max_iterations" | "infeasible" | "" (still running),
 //    "iterations": [{"k": 1,
 //                    "energies": {"smooth": …, "obs_static": …, "orient": …, "guide": …},
 //                    "delta_q": rad (RMS over rows),
 //                    k ≥ 3 only (planner/acceptance.h; replayed on --resume, not read back):
 //                    "start_k": k, "trust_weight": w, "accept_bar": least fraction in the
 //                    target it needed (best accepted − tolerance), "accepted": bool,
+//                    "outcome_change": in_target − the start iterate's,
 //                    "outcome": {"in_target", "in_source", "spilled", "particles"} | null,
 //                    "seconds": {"simulate", "analyse", "optimize", "wall"},
 //                    "busy_cores": CPU seconds / wall seconds,

@@ -669,7 +669,7 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
     if (r.object(*pl, p)) {
       r.known_fields(*pl, p, {"hint_weight_pass1", "hint_weight_pass2", "window", "fit_epsilon",
                               "max_iterations", "stop_epsilon", "safety_margin", "trust_weight", "guide_weight",
-                              "accept_tolerance", "pour_tilt",
+                              "accept_tolerance", "stop_outcome", "pour_tilt",
                               "end_tilt", "tilt_weight", "hold_weight", "spill_tilt", "spill_radius",
                               "spill_weight"});
       auto& q = sc.planner;
@@ -687,6 +687,8 @@ Scene parse_scene(const std::string& text, const fs::path& file, const SceneOpti
       q.accept_tolerance = r.number(*pl, p, "accept_tolerance", q.accept_tolerance,
                                     [](double v) { return v >= 0 && v < 1; },
                                     "a fraction of the particles in [0, 1)");
+      q.stop_outcome = r.number(*pl, p, "stop_outcome", q.stop_outcome, [](double v) { return v >= 0 && v < 1; },
+                                "a fraction of the particles in [0, 1) (0: off)");
       const auto open_tilt = [](double v) { return v > 0 && v < 3.14159265358979323846; };
       const auto closed_tilt = [](double v) { return v >= 0 && v <= 3.14159265358979323846; };
       q.pour_tilt = r.number(*pl, p, "pour_tilt", q.pour_tilt, open_tilt,
@@ -815,6 +817,7 @@ std::string describe_scene(const Scene& s) {
                   {"window", s.planner.window}, {"fit_epsilon", s.planner.fit_epsilon},
                   {"max_iterations", s.planner.max_iterations}, {"stop_epsilon", s.planner.stop_epsilon}, {"trust_weight", s.planner.trust_weight},
                   {"guide_weight", s.planner.guide_weight}, {"accept_tolerance", s.planner.accept_tolerance},
+                  {"stop_outcome", s.planner.stop_outcome},
                   {"safety_margin", s.planner.safety_margin}, {"pour_tilt", s.planner.pour_tilt},
                   {"end_tilt", s.planner.end_tilt}, {"tilt_weight", s.planner.tilt_weight},
                   {"hold_weight", s.planner.hold_weight}, {"spill_tilt", s.planner.spill_tilt},

@@ -129,6 +129,7 @@ struct PlannerSpec {
                                    // in refinement (planner/energies/trust_region.h, planner/acceptance.h); 0: the paper
   double guide_weight = 1000.0;    // w of c_guide* = w · mean miss distance (planner/energies/guidance.h)
   double accept_tolerance = 0.005; // τ of the acceptance rule, a fraction of the particles (planner/acceptance.h)
+  double stop_outcome = 0.005;     // stop when an accepted step moves the fraction in the target by less (0: off)
   // The pour (planner/energies/tilt.h; tilt = angle of the container axis from up, rad).
   // Defaults: the paper (horizontal at P, phase 2 free, no spill guard).
   double pour_tilt = 1.5707963267948966;  // c_orient's tilt at P, (0, π)

@@ -80,6 +80,7 @@ planner::LoopOptions loop_options_from_scene(const Scene& scene) {
   lo.trust_weight = scene.planner.trust_weight;
   lo.guide_weight = scene.planner.guide_weight;
   lo.accept_tolerance = scene.planner.accept_tolerance;
+  lo.stop_outcome = scene.planner.stop_outcome;
   lo.streamline.window = scene.planner.window;
   lo.streamline.epsilon = scene.planner.fit_epsilon;
   lo.streamline.dt = scene.time.dt;

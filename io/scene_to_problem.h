@@ -40,7 +40,7 @@ planner::PouringProblem load_pouring_problem(const std::filesystem::path& scene_
                                              const ProblemOptions& options = {});
 
 // The planning loop's options as a scene sets them (/planner: max_iterations,
-// stop_epsilon, trust_weight, guide_weight, accept_tolerance, window, fit_epsilon; /time/dt;
+// stop_epsilon, stop_outcome, trust_weight, guide_weight, accept_tolerance, window, fit_epsilon; /time/dt;
 // /gravity): what `decant
 // plan`, `decant bench paper`, the C API and the scene tests run (cancel, progress and
 // on_frame are left unset). Throws decant::Error naming the scene file on a bad window or ε.

@@ -49,4 +49,31 @@ double acceptance_bar(const AcceptanceRule& rule, const AcceptedIterate& acc);
 // from `acc`, and updates `acc` as @file says. Returns whether it is accepted.
 bool accept_step(const AcceptanceRule& rule, AcceptedIterate& acc, int k, const Trajectory& q, double in_target);
 
+// Why the loop ended (plan.json's "stop_reason").
+//  kDeltaQ: the paper's criterion, ‖Q_C(k−1) − Q_Ck‖ < stop_delta (Algorithm 1);
+//  kOutcome: an accepted refinement step changed the fraction in the target by less than
+//    stop_outcome from the iterate it started from — the step made no progress the
+//    simulation can tell from noise (an ftol-style test on the quantity the loop
+//    maximises; not in the paper, see StopRule);
+//  kMaxIterations: the iteration cap; kInfeasible: a solve ended infeasible.
+enum class StopReason { kNone, kDeltaQ, kOutcome, kMaxIterations, kInfeasible };
+const char* stop_reason_name(StopReason r);  // "", "delta_q", "outcome", "max_iterations", "infeasible"
+
+// The two convergence tests, applied after each refinement step (k >= 3).
+// Why the outcome test (measured, README "The planning loop"): with a trust region the
+// step ‖ΔQ‖ shrinks only geometrically, by 0.5-0.7× per refinement on the paper's four
+// benchmarks (k = 3 → 4: 0.0049 → 0.0025, 0.0034 → 0.0025, 0.0052 → 0.0035,
+// 0.0069 → 0.0036 rad), so ‖ΔQ‖ < 1e-3 rad takes 3-4 more passes of ≈ 1 min after the
+// outcome has stopped moving (k = 4 there landed −0.09% and +0.04% against its start).
+// ‖ΔQ‖ cannot simply be given a larger ε: a 0.0025 rad step of the bottle μ0.5 moved the
+// outcome by −1.3%, so ΔQ alone does not say that nothing changes.
+struct StopRule {
+  double stop_delta = 1e-3;  // rad, RMS over rows (the paper's ε)
+  double stop_outcome = 0;   // fraction of the particles; 0: off
+};
+// After step k (its ‖ΔQ‖ delta_q, accepted or not, landing in_target from an iterate that
+// had start_in_target): kDeltaQ, kOutcome or kNone (go on).
+StopReason refinement_stop(const StopRule& rule, double delta_q, bool accepted, double start_in_target,
+                           double in_target);
+
 }  // namespace decant::planner

@@ -10,6 +10,7 @@
 
 #include "engine/simulator.h"
 #include <spdlog/spdlog.h>
+#include <spdlog/fmt/fmt.h>
 
 #include "kernels/error.h"
 #include "kernels/process_time.h"
@@ -203,6 +204,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
   // The optimizer polls the same flag as the simulation steps (between evaluations).
   const std::function<bool()> cancelled = [&options] { return cancel_requested(options); };
   const AcceptanceRule rule = acceptance_rule(options);
+  const StopRule stop{options.stop_delta, options.stop_outcome};
   AcceptedIterate acc;
   int first_k = 3;
 
@@ -212,6 +214,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     out.iterations = *resume;
     const LoopIteration& last = resume->back();
     // Replay the acceptance decisions (they depend only on the recorded outcomes).
+    StopReason replayed = StopReason::kNone;
     for (LoopIteration& it : out.iterations)
       if (it.k == 2) {
         acc = accept_initialization(rule, it.trajectory, it.pass.outcome.in_target);
@@ -219,12 +222,16 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
         it.start_k = acc.k;
         it.trust_weight = acc.trust;
         it.accept_bar = acceptance_bar(rule, acc);
+        const double start_in = acc.in_target;
         it.accepted = it.solve.feasible && accept_step(rule, acc, it.k, it.trajectory, it.pass.outcome.in_target);
+        it.outcome_change = it.pass.outcome.in_target - start_in;
+        replayed = refinement_stop(stop, it.delta_q, it.accepted, start_in, it.pass.outcome.in_target);
       }
     first_k = last.k + 1;
     out.final_outcome = last.pass.outcome;
-    if (last.k >= 3 && last.delta_q < options.stop_delta) {
+    if (last.k >= 3 && replayed != StopReason::kNone) {
       out.converged = true;
+      out.stop_reason = replayed;
       first_k = 3 + options.max_iterations;  // nothing left to do
     } else if (first_k < 3 + options.max_iterations) {
       simulate_pass(problem, liquid, acc.q, options, guide.get(),
@@ -253,6 +260,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     }
     if (!init.feasible) {
       out.feasible = false;
+      out.stop_reason = StopReason::kInfeasible;
       out.infeasible = init.infeasible;
       out.final_trajectory = init.q_c1;
       out.seconds = seconds_since(t_start);
@@ -306,24 +314,36 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     it.busy_cores = (process_cpu_seconds() - cpu) / std::max(1e-9, it.wall_seconds);
     const bool feasible = solved.record.feasible;
     it.accept_bar = acceptance_bar(rule, acc);
+    const double start_in = acc.in_target;
     it.accepted = feasible && accept_step(rule, acc, k, it.trajectory, it.pass.outcome.in_target);
+    it.outcome_change = it.pass.outcome.in_target - start_in;
+    const StopReason why = refinement_stop(stop, it.delta_q, it.accepted, start_in, it.pass.outcome.in_target);
     if (it.accepted) guide = std::move(next_guide);
     if (!it.accepted)
       spdlog::info("plan: iteration {} rejected ({:.2f}% in the target, below the bar of {:.2f}%: the best "
                    "accepted {:.2f}% less the tolerance); retrying from iteration {} with trust weight {}",
                    k, 100 * it.pass.outcome.in_target, 100 * it.accept_bar, 100 * acc.best, acc.k, acc.trust);
-    const double dq = it.delta_q;
     emit(std::move(it));
     if (!feasible) {
       out.feasible = false;
       out.infeasible = out.iterations.back().solve.infeasible;
+      out.stop_reason = StopReason::kInfeasible;
       break;
     }
-    if (dq < options.stop_delta) {
+    if (why != StopReason::kNone) {
       out.converged = true;
+      out.stop_reason = why;
+      spdlog::info("plan: converged at iteration {} ({})", k,
+                   why == StopReason::kDeltaQ
+                       ? fmt::format("ΔQ {:.3g} rad < stop_epsilon {:.3g}", out.iterations.back().delta_q, options.stop_delta)
+                       : fmt::format("the accepted step moved the fraction in the target by {:+.2f}%, less than "
+                                     "stop_outcome {:.2f}%", 100 * out.iterations.back().outcome_change,
+                                     100 * options.stop_outcome));
       break;
     }
   }
+  if (out.stop_reason == StopReason::kNone)  // the loop ran out of iterations
+    out.stop_reason = StopReason::kMaxIterations;
   // The plan hands back the best trajectory it simulated (most liquid in the target), not
   // merely the last: c_guide*'s rigid-curve model can lead an iteration astray (it does not
   // see liquid that stops pouring), and a run must never return a pour worse than one it had.

@@ -14,7 +14,10 @@
 // (Q_C1, Q_C2; iteration 2 carries the outcome of simulating Q_C2), iteration k ≥ 3
 // optimizes (1) with (3) from Q_C(k−1), using the streamlines of simulating Q_C(k−1), and
 // then simulates its result Q_Ck for its outcome (and the next iteration's streamlines).
-// The loop stops when ‖Q_C(k−1) − Q_Ck‖ < stop_delta or after max_iterations.
+// The loop stops when ‖Q_C(k−1) − Q_Ck‖ < stop_delta (the paper's test), when an accepted
+// step changed the fraction in the target by less than stop_outcome from the iterate it
+// started from (not in the paper; planner/acceptance.h, StopRule, says why), or after
+// max_iterations; PlanResult::stop_reason says which.
 //
 // Accepting a step (not in the paper; on when trust_weight > 0; planner/acceptance.h).
 // c_guide* models the liquid well only near the simulated trajectory, so a refinement step
@@ -43,6 +46,7 @@
 #include "engine/simulator.h"
 #include "kernels/level_set.h"
 #include "kernels/vec3.h"
+#include "planner/acceptance.h"
 #include "planner/initialization.h"
 #include "planner/optimizer.h"
 #include "planner/problem.h"
@@ -88,6 +92,9 @@ struct LoopOptions {
   // τ of the acceptance rule (planner/acceptance.h): a step is accepted if it lands at least
   // the best accepted fraction in the target less τ. 0: the strict rule.
   double accept_tolerance = 0.0;
+  // Stop when an accepted refinement step moves the fraction in the target by less than
+  // this (a fraction of the particles) from its start iterate (planner/acceptance.h). 0: off.
+  double stop_outcome = 0.0;
   StreamlineParams streamline;     // K, ε; dt and gravity are taken from the setup
   const std::atomic<bool>* cancel = nullptr;              // polled every simulation step and
                                                           // every objective evaluation
@@ -124,6 +131,7 @@ struct LoopIteration {
   double trust_weight = 0;              // k ≥ 3: the weight of c_trust used
   double accept_bar = 0;                // k ≥ 3: the least fraction in the target it needed
   bool accepted = true;                 // k ≥ 3: the step was accepted (see @file)
+  double outcome_change = 0;            // k ≥ 3: in_target − its start iterate's in_target
   SolveRecord solve;                    // the optimization that produced Q_Ck
   Trajectory trajectory;                // Q_Ck
 };
@@ -133,7 +141,8 @@ struct PlanResult {
   Trajectory final_trajectory;          // the simulated iteration with the most liquid in the target
   Outcome final_outcome;
   int final_k = 0;                      // which iteration that is
-  bool converged = false;
+  bool converged = false;               // stop_reason is kDeltaQ or kOutcome
+  StopReason stop_reason = StopReason::kNone;
   bool feasible = false;
   std::string infeasible;               // why not, when not feasible
   double seconds = 0;

@@ -165,6 +165,7 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
       row["trust_weight"] = it.trust_weight;
       row["accept_bar"] = it.accept_bar;
       row["accepted"] = it.accepted;
+      row["outcome_change"] = it.outcome_change;
     }
     if (it.simulated) {
       pass_s.push_back(it.pass.simulate_seconds);
@@ -215,6 +216,7 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
   j["feasible"] = r.feasible;
   j["infeasible"] = r.infeasible;
   j["converged"] = r.converged;
+  j["stop_reason"] = planner::stop_reason_name(r.stop_reason);
   j["iterations"] = r.iterations.size();  // including the two initialization iterations
   j["refinements"] = r.iterations.size() > 2 ? r.iterations.size() - 2 : 0;
   int accepted = 0;
@@ -222,6 +224,8 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
   j["accepted_refinements"] = accepted;
   j["trust_weight"] = lo.trust_weight;
   j["accept_tolerance"] = lo.accept_tolerance;
+  j["stop_epsilon"] = lo.stop_delta;
+  j["stop_outcome"] = lo.stop_outcome;
   j["final_k"] = r.final_k;
   j["q_c2_outcome"] = q_c2 && q_c2->simulated ? fractions(q_c2->pass.outcome) : nlohmann::json();
   j["final_outcome"] = fractions(r.final_outcome);
@@ -238,7 +242,8 @@ nlohmann::json run_one(const fs::path& file, const PaperOptions& o, bool quiet) 
   record["scene"] = j["scene"];
   record["options"] = {{"max_iterations", lo.max_iterations}, {"spacing_scale", o.spacing_scale},
                        {"particles", liquid.particles.size()}, {"trust_weight", lo.trust_weight},
-                       {"accept_tolerance", lo.accept_tolerance}};
+                       {"accept_tolerance", lo.accept_tolerance}, {"stop_epsilon", lo.stop_delta},
+                       {"stop_outcome", lo.stop_outcome}};
   io::write_text_atomically(dir / "plan.json", record.dump(1) + "\n");
   j["plan_record"] = fs::absolute(dir / "plan.json").string();
   return j;
@@ -305,11 +310,16 @@ void print_table(const std::vector<nlohmann::json>& rows, const PaperOptions& o)
                 (fmt_or_dash(r["step_ms"], "%.1f") + "/" + fmt_or_dash(r["step_cpu_ms"], "%.1f")).c_str(),
                 fmt_or_dash(r["pass_seconds"], "%.1f").c_str(), fmt_or_dash(r["q_c1_seconds"], "%.1f").c_str(),
                 fmt_or_dash(r["q_c2_seconds"], "%.1f").c_str(), refine.c_str(), r["iterations"].get<int>(),
-                r["converged"].get<bool>() ? "yes" : "no", fractions_text(r["q_c2_outcome"]).c_str(),
+                !r["converged"].get<bool>()                    ? "no"
+                : r.value("stop_reason", std::string()) == "delta_q" ? "dQ"
+                                                                     : "out",
+                fractions_text(r["q_c2_outcome"]).c_str(),
                 fractions_text(r["final_outcome"]).c_str(), r["busy_cores"].get<double>(),
                 r["peak_rss_bytes"].get<double>() / (1 << 20), r["load_average"].get<double>());
   }
-  std::printf("\niters: all iterations including Q_C1 and Q_C2; t/s/x: %% of the liquid in the target / source / "
+  std::printf("\nconv: dQ = stopped on the paper's ||Q_C(k-1) - Q_Ck|| < stop_epsilon, out = an accepted step moved "
+              "the fraction in the target by less than stop_outcome, no = the iteration cap\n");
+  std::printf("iters: all iterations including Q_C1 and Q_C2; t/s/x: %% of the liquid in the target / source / "
               "spilled; step: mean over every pass; pass: median\n");
 }
 
@@ -323,14 +333,14 @@ void write_csv(const fs::path& path, const std::vector<nlohmann::json>& rows) {
   io::write_file_atomically(path, [&](std::ostream& f) {
     f << "name,particles,particle_spacing_m,voxel_m,viscosity,rows,threads,load_average,step_ms,step_cpu_ms,pass_seconds,"
          "pass_cpu_seconds,passes,"
-         "q_c1_seconds,q_c2_seconds,q_ck_seconds_median,q_ck_seconds_max,iterations,converged,feasible,final_k,"
+         "q_c1_seconds,q_c2_seconds,q_ck_seconds_median,q_ck_seconds_max,iterations,converged,stop_reason,feasible,final_k,"
          "q_c2_target,q_c2_source,q_c2_spilled,final_target,final_source,final_spilled,plan_seconds,cpu_seconds,"
          "busy_cores,peak_rss_bytes\n";
     for (const nlohmann::json& r : rows) {
       for (const char* k : {"name", "particles", "particle_spacing_m", "voxel_m", "viscosity", "rows", "threads",
                             "load_average", "step_ms", "step_cpu_ms", "pass_seconds", "pass_cpu_seconds", "passes",
-                            "q_c1_seconds", "q_c2_seconds", "q_ck_seconds_median", "q_ck_seconds_max", "iterations", "converged", "feasible",
-                            "final_k"})
+                            "q_c1_seconds", "q_c2_seconds", "q_ck_seconds_median", "q_ck_seconds_max", "iterations", "converged", "stop_reason",
+                            "feasible", "final_k"})
         f << cell(r[k]) << ',';
       for (const char* which : {"q_c2_outcome", "final_outcome"})
         for (const char* k : {"target", "source", "spilled"})

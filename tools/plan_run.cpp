@@ -118,6 +118,7 @@ int run_full_plan(const FullPlanOptions& options) {
   std::vector<planner::LoopIteration> resumed;
   std::string scene_file = o.scene;
   std::optional<double> recorded_tolerance;  // the interrupted run's acceptance tolerance
+  std::optional<double> recorded_stop_outcome, recorded_stop_delta;  // and its stopping tests
   if (o.resume) {
     std::ifstream in(dir / "plan.json");
     if (!in) fail("plan --resume: ", (dir / "plan.json").string(), " cannot be read (no run to resume there)");
@@ -136,6 +137,10 @@ int run_full_plan(const FullPlanOptions& options) {
       if (opt->contains("frames") && (*opt)["frames"].is_boolean()) o.frames = o.frames && (*opt)["frames"].get<bool>();
       if (opt->contains("accept_tolerance") && (*opt)["accept_tolerance"].is_number())
         recorded_tolerance = (*opt)["accept_tolerance"].get<double>();
+      if (opt->contains("stop_outcome") && (*opt)["stop_outcome"].is_number())
+        recorded_stop_outcome = (*opt)["stop_outcome"].get<double>();
+      if (opt->contains("stop_epsilon") && (*opt)["stop_epsilon"].is_number())
+        recorded_stop_delta = (*opt)["stop_epsilon"].get<double>();
     }
     remove_stale_temporaries(dir);
     try {
@@ -184,6 +189,17 @@ int run_full_plan(const FullPlanOptions& options) {
     spdlog::warn("plan --resume: the run was started with /planner/accept_tolerance {}; the scene now says {}; "
                  "continuing with {}", *recorded_tolerance, lo.accept_tolerance, *recorded_tolerance);
     lo.accept_tolerance = *recorded_tolerance;
+  }
+  // Likewise the stopping tests: the resumed run stops where the uninterrupted one would.
+  if (recorded_stop_outcome && *recorded_stop_outcome != lo.stop_outcome) {
+    spdlog::warn("plan --resume: the run was started with /planner/stop_outcome {}; the scene now says {}; "
+                 "continuing with {}", *recorded_stop_outcome, lo.stop_outcome, *recorded_stop_outcome);
+    lo.stop_outcome = *recorded_stop_outcome;
+  }
+  if (recorded_stop_delta && *recorded_stop_delta != lo.stop_delta) {
+    spdlog::warn("plan --resume: the run was started with /planner/stop_epsilon {}; the scene now says {}; "
+                 "continuing with {}", *recorded_stop_delta, lo.stop_delta, *recorded_stop_delta);
+    lo.stop_delta = *recorded_stop_delta;
   }
   std::atomic<bool>& interrupted = install_interrupt_flag();
   lo.cancel = &interrupted;
@@ -324,7 +340,8 @@ int run_full_plan(const FullPlanOptions& options) {
       j["iterations"][i] = resumed_json[i];  // keep the full records of resumed iterations
     j["scene"] = fs::absolute(scene.file).string();
     j["options"] = {{"max_iterations", lo.max_iterations}, {"frames", o.frames},
-                    {"trust_weight", lo.trust_weight}, {"accept_tolerance", lo.accept_tolerance}};
+                    {"trust_weight", lo.trust_weight}, {"accept_tolerance", lo.accept_tolerance},
+                    {"stop_epsilon", lo.stop_delta}, {"stop_outcome", lo.stop_outcome}};
     io::write_text_atomically(dir / "plan.json", j.dump(1) + "\n");
   };
   partial.iterations = resumed;
@@ -370,6 +387,7 @@ int run_full_plan(const FullPlanOptions& options) {
                             {"feasible", result.feasible},
                             {"infeasible", result.infeasible},
                             {"converged", result.converged},
+                            {"stop_reason", planner::stop_reason_name(result.stop_reason)},
                             {"iterations", result.iterations.size()},
                             {"seconds", result.seconds},
                             {"final", io::outcome_to_json(result.final_outcome)},

@@ -61,16 +61,34 @@ void expect_acceptance_rule(const PlanRun& run) {
   const double tol = run.options.accept_tolerance;
   int start = 2;
   double best_accepted = its[1].pass.outcome.in_target, trust = run.options.trust_weight, best = best_accepted;
+  double start_in = best_accepted;
+  const planner::StopRule stop{run.options.stop_delta, run.options.stop_outcome};
   for (std::size_t n = 2; n < its.size(); ++n) {
     const planner::LoopIteration& it = its[n];
     SCOPED_TRACE("iteration " + std::to_string(it.k));
     EXPECT_EQ(it.start_k, start);
+    EXPECT_DOUBLE_EQ(it.outcome_change, it.pass.outcome.in_target - start_in);
+    // The stopping tests: the loop stops at the first step that meets one, and says which.
+    const planner::StopReason why =
+        planner::refinement_stop(stop, it.delta_q, it.accepted, start_in, it.pass.outcome.in_target);
+    if (n + 1 < its.size()) {
+      EXPECT_EQ(why, planner::StopReason::kNone);
+    } else if (run.result.stop_reason == planner::StopReason::kInfeasible) {
+      EXPECT_FALSE(it.solve.feasible);
+    } else if (run.result.converged) {
+      EXPECT_EQ(run.result.stop_reason, why);
+    } else {
+      EXPECT_EQ(why, planner::StopReason::kNone);
+      EXPECT_EQ(run.result.stop_reason, planner::StopReason::kMaxIterations);
+      EXPECT_EQ(it.k, 2 + run.options.max_iterations);
+    }
     EXPECT_DOUBLE_EQ(it.trust_weight, trust);
     EXPECT_DOUBLE_EQ(it.accept_bar, best_accepted - tol);
     best = std::max(best, it.pass.outcome.in_target);
     if (it.pass.outcome.in_target >= best_accepted - tol) {
       EXPECT_TRUE(it.accepted);
       start = it.k;
+      start_in = it.pass.outcome.in_target;
       if (it.pass.outcome.in_target >= best_accepted) trust = std::max(run.options.trust_weight, 0.5 * trust);
       best_accepted = std::max(best_accepted, it.pass.outcome.in_target);
     } else {

@@ -80,3 +80,31 @@ TEST(Acceptance, NoTrustRegionAcceptsEveryStep) {
   EXPECT_EQ(acc.k, 3);
   EXPECT_DOUBLE_EQ(acc.trust, 0.0);
 }
+
+// The stopping tests on the paper's four benchmarks' recorded steps (session 5's idle run,
+// /tmp/idle5/paper/*/plan.json: ‖ΔQ‖, accepted, start and landed fraction in the target).
+TEST(StopRule, PaperCriterionFirstThenAnAcceptedStepThatMovedTheOutcomeLessThanTheTolerance) {
+  const StopRule rule{1e-3, 0.005};
+  // Bottle μ0.01, k = 3: +7.0% (Q_C2 92.0% → 99.0%): progress, go on.
+  EXPECT_EQ(refinement_stop(rule, 0.0049, true, 0.9201, 0.9903), StopReason::kNone);
+  // Bottle μ0.01, k = 4: rejected (−0.78%): retried shorter, not a convergence.
+  EXPECT_EQ(refinement_stop(rule, 0.0025, false, 0.9903, 0.9825), StopReason::kNone);
+  // Bottle μ0.5, k = 3: accepted at −0.03% (99.92% → 99.89%): no measurable progress.
+  EXPECT_EQ(refinement_stop(rule, 0.0034, true, 0.99917, 0.99887), StopReason::kOutcome);
+  // Cup μ0.5, k = 4: +0.04%: stop; k = 3 (+8.7%) goes on.
+  EXPECT_EQ(refinement_stop(rule, 0.0036, true, 0.99879, 0.99915), StopReason::kOutcome);
+  EXPECT_EQ(refinement_stop(rule, 0.0069, true, 0.9113, 0.99879), StopReason::kNone);
+  // The paper's ‖ΔQ‖ < ε stops whatever the outcome did, even a rejected step.
+  EXPECT_EQ(refinement_stop(rule, 0.0009, false, 0.99, 0.90), StopReason::kDeltaQ);
+  EXPECT_EQ(refinement_stop(rule, 0.0009, true, 0.90, 0.99), StopReason::kDeltaQ);
+  // A change of exactly the tolerance is progress (strict <), either way.
+  EXPECT_EQ(refinement_stop(rule, 0.002, true, 0.5, 0.5 + 0.0050001), StopReason::kNone);
+  EXPECT_EQ(refinement_stop(rule, 0.002, true, 0.5, 0.5 - 0.0050001), StopReason::kNone);
+  // stop_outcome 0 switches the outcome test off: only the paper's test is left.
+  const StopRule paper{1e-3, 0.0};
+  EXPECT_EQ(refinement_stop(paper, 0.0034, true, 0.99917, 0.99917), StopReason::kNone);
+  EXPECT_EQ(refinement_stop(paper, 0.0004, true, 0.99917, 0.99917), StopReason::kDeltaQ);
+  EXPECT_STREQ(stop_reason_name(StopReason::kOutcome), "outcome");
+  EXPECT_STREQ(stop_reason_name(StopReason::kDeltaQ), "delta_q");
+  EXPECT_STREQ(stop_reason_name(StopReason::kMaxIterations), "max_iterations");
+}

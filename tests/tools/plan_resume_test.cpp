@@ -164,11 +164,16 @@ TEST_F(PlanResumeSlow, ResumeAfterARefinementReplaysTheAcceptanceDecisions) {
   ASSERT_EQ(a["iterations"].size(), b["iterations"].size());
   for (std::size_t i = 0; i < a["iterations"].size(); ++i) {
     if (a["iterations"][i]["k"].get<int>() < 3) continue;
-    for (const char* f : {"start_k", "trust_weight", "accept_bar", "accepted"}) {
+    for (const char* f : {"start_k", "trust_weight", "accept_bar", "accepted", "outcome_change"}) {
       EXPECT_EQ(a["iterations"][i][f], b["iterations"][i][f]) << "iteration " << i + 1 << " " << f;
     }
   }
   EXPECT_EQ(a["final"], b["final"]);
+  // The stopping tests replay too: the resumed run stops where, and why, the other did.
+  EXPECT_EQ(a["converged"], b["converged"]);
+  EXPECT_EQ(a["stop_reason"], b["stop_reason"]);
+  EXPECT_NE(b["stop_reason"], "");
+  EXPECT_EQ(a["options"]["stop_outcome"], b["options"]["stop_outcome"]);
 }
 
 // The same scene, seed and thread count: the same bytes (determinism, issue 10).
