@@ -42,20 +42,6 @@ double ghost(double q_liquid, double phi_liquid, double phi_air, double theta_mi
   return q_liquid * (theta - 1.0) / theta;
 }
 
-// y = A x with the double matrix (CG's products; the multigrid holds a float copy).
-void matvec(const PressureWorkspace& A, const std::vector<double>& x, std::vector<double>& y, bool threaded) {
-  for_range(A.n, 2048, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i) {
-      double s = A.diag[i] * x[i];
-      for (int d = 0; d < 6; ++d) {
-        const int32_t j = A.nbr[6 * i + static_cast<std::size_t>(d)];
-        if (j >= 0) s += A.off[6 * i + static_cast<std::size_t>(d)] * x[static_cast<std::size_t>(j)];
-      }
-      y[i] = s;
-    }
-  });
-}
-
 }  // namespace
 
 PressureResult project(const SparseTopology& topo, const std::vector<float>& phi,
@@ -77,13 +63,17 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
   });
   for (std::size_t k = 0; k < nb; ++k) count[k + 1] += count[k];
   const std::size_t n = count[nb];
-  ws.row_of_cell.assign(nc, -1);
   PressureWorkspace& A = ws;
   A.n = n;
-  A.diag.assign(n, 0.0);
-  A.off.assign(6 * n, 0.0);
-  A.nbr.assign(6 * n, -1);
-  ws.rhs.assign(n, 0.0);
+  // Sized without a fill: every entry is written by the parallel passes below (the serial
+  // assign() of these arrays, about 2 MB per substep at voxel 0.04, ran on one core).
+  ws.row_of_cell.resize(nc);
+  pressure.resize(nc);
+  for (std::size_t a = 0; a < 3; ++a) valid[a].resize(nc);
+  A.diag.resize(n);
+  A.off.resize(6 * n);
+  A.nbr.resize(6 * n);
+  ws.rhs.resize(n);
   ws.row_cell.resize(n);
   std::vector<double>& rhs = ws.rhs;
   std::vector<int64_t>& row_cell = ws.row_cell;
@@ -91,20 +81,27 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
   StencilMultigrid::Level* M = nullptr;
   if (use_mg) {
     M = &ws.multigrid.fine();
-    M->resize(n);
+    M->resize(n, threaded);
   }
+  // Numbering; also the outputs' defaults (q = 0, no valid face), block by block.
   for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
     for (std::size_t k = a; k < b; ++k) {
       uint32_t r = count[k];
       const Int3 o = topo.origin(k);
+      const std::size_t c0 = k * kBlockVoxels, c1 = c0 + kBlockVoxels;
+      std::fill(pressure.begin() + static_cast<std::ptrdiff_t>(c0), pressure.begin() + static_cast<std::ptrdiff_t>(c1), 0.0f);
+      for (std::size_t ax = 0; ax < 3; ++ax)
+        std::fill(valid[ax].begin() + static_cast<std::ptrdiff_t>(c0), valid[ax].begin() + static_cast<std::ptrdiff_t>(c1), 0);
       for (int l = 0; l < kBlockVoxels; ++l) {
-        const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
+        const std::size_t id = c0 + static_cast<std::size_t>(l);
         if (phi[id] < 0) {
           ws.row_of_cell[id] = static_cast<int32_t>(r);
           const Int3 c = local_coord(l);
           if (M) M->coord[r] = {o.x + c.x, o.y + c.y, o.z + c.z};
           row_cell[r] = static_cast<int64_t>(id);
           ++r;
+        } else {
+          ws.row_of_cell[id] = -1;
         }
       }
     }
@@ -117,6 +114,10 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
       const std::size_t blk = id / kBlockVoxels;
       const Int3 c = local_coord(static_cast<int>(id % kBlockVoxels));
       double diag = 0, rhs = 0;
+      for (std::size_t d = 0; d < 6; ++d) {
+        A.off[6 * r + d] = 0.0;
+        A.nbr[6 * r + d] = -1;
+      }
       for (int axis = 0; axis < 3; ++axis)
         for (int sgn = -1; sgn <= 1; sgn += 2) {
           const long nbc = neighbour_cell(topo, blk, c, axis, sgn);
@@ -170,38 +171,58 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
   ws.p.resize(n);
   ws.Ap.resize(n);
   std::vector<double>&x = ws.x, &r = ws.r, &z = ws.z, &p = ws.p, &Ap = ws.Ap;
-  const double bnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return rhs[i] * rhs[i]; }));
-  auto precondition = [&](const std::vector<double>& in, std::vector<double>& out) {
-    if (!use_mg) {
-      for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-        for (std::size_t i = a; i < b; ++i) out[i] = in[i] / A.diag[i];
+  // CG with each vector update fused into the pass of the dot product that follows it
+  // (det_sum calls f(i) once per i, in its fixed chunks, so the writes inside f are the
+  // loop and the sums are those of separate passes: bitwise as before). Per iteration 4
+  // parallel passes besides the V-cycle instead of 9 (at ~13k rows each pass is tens of
+  // microseconds, and its fork/join was a large part of it on 2 threads).
+  float* mg_in = use_mg ? ws.multigrid.fine().b.data() : nullptr;  // the V-cycle's input, float(r)
+  const double bnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) {
+    if (mg_in) mg_in[i] = static_cast<float>(r[i]);
+    return rhs[i] * rhs[i];
+  }));
+  // z = M^-1 r (the V-cycle reads mg_in, written by the pass before) and r.z.
+  auto precondition_dot = [&]() {
+    if (!use_mg) return det_sum(n, threaded, [&](std::size_t i) {
+        z[i] = r[i] / A.diag[i];
+        return r[i] * z[i];
       });
-      return;
-    }
-    ws.multigrid.vcycle(in, out, threaded);
+    ws.multigrid.vcycle_fine(threaded);
+    const std::vector<float>& mg_out = ws.multigrid.fine().x;
+    return det_sum(n, threaded, [&](std::size_t i) {
+      z[i] = mg_out[i];
+      return r[i] * z[i];
+    });
   };
   if (bnorm > 0) {
-    precondition(r, z);
+    double rz = precondition_dot();
     std::copy(z.begin(), z.end(), p.begin());
-    double rz = det_sum(n, threaded, [&](std::size_t i) { return r[i] * z[i]; });
     double rnorm = bnorm;
     int it = 0;
     while (it < opt.max_iterations) {
-      matvec(A, p, Ap, threaded);
-      const double pAp = det_sum(n, threaded, [&](std::size_t i) { return p[i] * Ap[i]; });
+      // Ap = A p and p.Ap in one pass.
+      const double pAp = det_sum(n, threaded, [&](std::size_t i) {
+        double s = A.diag[i] * p[i];
+        for (int d = 0; d < 6; ++d) {
+          const int32_t j = A.nbr[6 * i + static_cast<std::size_t>(d)];
+          if (j >= 0) s += A.off[6 * i + static_cast<std::size_t>(d)] * p[static_cast<std::size_t>(j)];
+        }
+        Ap[i] = s;
+        return p[i] * s;
+      });
       if (!(pAp > 0)) break;
       const double alpha = rz / pAp;
-      for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-        for (std::size_t i = a; i < b; ++i) {
-          x[i] += alpha * p[i];
-          r[i] -= alpha * Ap[i];
-        }
+      // x += alpha p, r -= alpha Ap, the V-cycle's input and r.r in one pass.
+      const double rr = det_sum(n, threaded, [&](std::size_t i) {
+        x[i] += alpha * p[i];
+        r[i] -= alpha * Ap[i];
+        if (mg_in) mg_in[i] = static_cast<float>(r[i]);
+        return r[i] * r[i];
       });
       ++it;
-      rnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return r[i] * r[i]; }));
+      rnorm = std::sqrt(rr);
       if (rnorm <= opt.tolerance * bnorm) break;
-      precondition(r, z);
-      const double rz_new = det_sum(n, threaded, [&](std::size_t i) { return r[i] * z[i]; });
+      const double rz_new = precondition_dot();
       const double beta = rz_new / rz;
       rz = rz_new;
       for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
@@ -211,32 +232,48 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
     res.iterations = it;
     res.residual = rnorm / bnorm;
   }
-  // Pressure per cell and the gradient update on the faces.
-  pressure.assign(nc, 0.0f);
-  for (int a = 0; a < 3; ++a) valid[static_cast<std::size_t>(a)].assign(nc, 0);
-  for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i) pressure[static_cast<std::size_t>(row_cell[i])] = static_cast<float>(x[i]);
-  });
-  for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t k = a; k < b; ++k)
-      for (int l = 0; l < kBlockVoxels; ++l) {
-        const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
-        const Int3 c = local_coord(l);
-        const int32_t ru = ws.row_of_cell[id];
-        for (int axis = 0; axis < 3; ++axis) {
-          const std::size_t ax = static_cast<std::size_t>(axis);
-          const long lo = neighbour_cell(topo, k, c, axis, -1);
-          const int32_t rl = lo >= 0 ? ws.row_of_cell[static_cast<std::size_t>(lo)] : -1;
+  // Pressure per cell and the gradient update on the faces, row by row: a face is updated
+  // when it is open (w > 0) and one of its two cells is liquid. Row r (cell c) updates the
+  // three faces of c (its lower faces, c liquid) and, on each axis, the face of its upper
+  // neighbour when that neighbour is not liquid (only c can update that face); every
+  // updated face is written by one row. The same faces and values as visiting every cell
+  // of every block (test Pressure.UpdatesExactlyTheOpenFacesBesideTheLiquid); that visit
+  // was 13% of the pressure node's CPU (perf, dam break 105k particles, 1 thread).
+  for_range(n, 1024, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t i = a; i < b; ++i) {
+      const std::size_t id = static_cast<std::size_t>(row_cell[i]);
+      pressure[id] = static_cast<float>(x[i]);
+      const std::size_t blk = id / kBlockVoxels;
+      const Int3 c = local_coord(static_cast<int>(id % kBlockVoxels));
+      for (int axis = 0; axis < 3; ++axis) {
+        const std::size_t ax = static_cast<std::size_t>(axis);
+        // The face of this cell (between lo and id): id is liquid.
+        const long lo = neighbour_cell(topo, blk, c, axis, -1);
+        if (lo >= 0) {
           const float w = fraction[ax][id];
-          if (w <= 0 || (ru < 0 && rl < 0) || lo < 0) continue;
-          const double qu = ru >= 0 ? x[static_cast<std::size_t>(ru)]
-                                    : ghost(x[static_cast<std::size_t>(rl)], phi[static_cast<std::size_t>(lo)], phi[id], opt.theta_min);
-          const double ql = rl >= 0 ? x[static_cast<std::size_t>(rl)]
-                                    : ghost(x[static_cast<std::size_t>(ru)], phi[id], phi[static_cast<std::size_t>(lo)], opt.theta_min);
-          u[ax][id] = static_cast<float>(u[ax][id] - (qu - ql));
-          valid[ax][id] = w >= opt.min_valid_fraction ? 1 : 0;
+          if (w > 0) {
+            const int32_t rl = ws.row_of_cell[static_cast<std::size_t>(lo)];
+            const double qu = x[i];
+            const double ql = rl >= 0 ? x[static_cast<std::size_t>(rl)]
+                                      : ghost(x[i], phi[id], phi[static_cast<std::size_t>(lo)], opt.theta_min);
+            u[ax][id] = static_cast<float>(u[ax][id] - (qu - ql));
+            valid[ax][id] = w >= opt.min_valid_fraction ? 1 : 0;
+          }
+        }
+        // The face of the upper neighbour hi (between id and hi), when hi is not liquid.
+        const long hi = neighbour_cell(topo, blk, c, axis, 1);
+        if (hi >= 0 && ws.row_of_cell[static_cast<std::size_t>(hi)] < 0) {
+          const std::size_t f = static_cast<std::size_t>(hi);
+          const float w = fraction[ax][f];
+          if (w > 0) {
+            const double qu = ghost(x[i], phi[id], phi[f], opt.theta_min);
+            const double ql = x[i];
+            u[ax][f] = static_cast<float>(u[ax][f] - (qu - ql));
+            valid[ax][f] = w >= opt.min_valid_fraction ? 1 : 0;
+          }
         }
       }
+    }
   });
   return res;
 }

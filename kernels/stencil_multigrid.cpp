@@ -24,17 +24,14 @@ uint64_t pack(uint8_t group, Int3 c) {
          (static_cast<uint64_t>(c.z + static_cast<int>(o)) & m);
 }
 
-void residual(Level& L, bool threaded) {
-  for_range(L.n, 2048, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i) {
-      double s = static_cast<double>(L.b[i]) - static_cast<double>(L.diag[i]) * L.x[i];
-      for (std::size_t d = 0; d < 6; ++d) {
-        const int32_t j = L.nbr[6 * i + d];
-        if (j >= 0) s -= static_cast<double>(L.off[6 * i + d]) * L.x[static_cast<std::size_t>(j)];
-      }
-      L.r[i] = static_cast<float>(s);
-    }
-  });
+// The residual b - A x of row i, rounded to float (what the restriction sums).
+inline float residual_row(const Level& L, std::size_t i) {
+  double s = static_cast<double>(L.b[i]) - static_cast<double>(L.diag[i]) * L.x[i];
+  for (std::size_t d = 0; d < 6; ++d) {
+    const int32_t j = L.nbr[6 * i + d];
+    if (j >= 0) s -= static_cast<double>(L.off[6 * i + d]) * L.x[static_cast<std::size_t>(j)];
+  }
+  return static_cast<float>(s);
 }
 
 // One Gauss-Seidel sweep over the rows of one colour (they read only the other colour).
@@ -61,18 +58,25 @@ void finish_level(Level& L) {
   }
   L.x.assign(L.n, 0.0f);
   L.b.assign(L.n, 0.0f);
-  L.r.assign(L.n, 0.0f);
 }
 
 }  // namespace
 
-void StencilMultigrid::Level::resize(std::size_t rows) {
+void StencilMultigrid::Level::resize(std::size_t rows, bool threaded) {
   n = rows;
-  diag.assign(n, 0.0f);
-  off.assign(6 * n, 0.0f);
-  nbr.assign(6 * n, -1);
+  diag.resize(n);
+  off.resize(6 * n);
+  nbr.resize(6 * n);
   coord.resize(n);
-  group.assign(n, 0);
+  group.resize(n);
+  // The fill in parallel: at 13k rows (the dam break's pressure) the serial assign() was
+  // ~0.7 MB per substep on one core.
+  for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
+    std::fill(diag.begin() + static_cast<std::ptrdiff_t>(a), diag.begin() + static_cast<std::ptrdiff_t>(b), 0.0f);
+    std::fill(off.begin() + static_cast<std::ptrdiff_t>(6 * a), off.begin() + static_cast<std::ptrdiff_t>(6 * b), 0.0f);
+    std::fill(nbr.begin() + static_cast<std::ptrdiff_t>(6 * a), nbr.begin() + static_cast<std::ptrdiff_t>(6 * b), -1);
+    std::fill(group.begin() + static_cast<std::ptrdiff_t>(a), group.begin() + static_cast<std::ptrdiff_t>(b), uint8_t{0});
+  });
 }
 
 StencilMultigrid::Level& StencilMultigrid::fine() {
@@ -83,7 +87,7 @@ StencilMultigrid::Level& StencilMultigrid::fine() {
 std::size_t StencilMultigrid::memory_bytes() const {
   std::size_t s = 0;
   for (const Level& l : levels_)
-    s += (l.diag.capacity() + l.off.capacity() + l.x.capacity() + l.b.capacity() + l.r.capacity()) * 4 +
+    s += (l.diag.capacity() + l.off.capacity() + l.x.capacity() + l.b.capacity()) * 4 +
          (l.nbr.capacity() + l.red.capacity() + l.black.capacity() + l.parent.capacity() + l.child_start.capacity() +
           l.children.capacity()) * 4 +
          l.coord.capacity() * sizeof(Int3) + l.group.capacity();
@@ -195,14 +199,17 @@ void StencilMultigrid::cycle(std::size_t l, bool threaded_in) {
     sweep(L, L.red, threaded);
     sweep(L, L.black, threaded);
   }
-  residual(L, threaded);
+  // Residual and restriction in one pass over the coarse rows: each fine row has one
+  // parent, so its residual is computed once, by its parent's task, and summed in the
+  // children's order (the values of computing every residual first: bitwise as before,
+  // one fork/join fewer per level). Grain in coarse rows: about 2048 fine rows a task.
   Level& C = levels_[l + 1];
-  for_range(C.n, 2048, threaded, [&](std::size_t a, std::size_t b) {
+  for_range(C.n, 256, threaded, [&](std::size_t a, std::size_t b) {
     for (std::size_t I = a; I < b; ++I) {
       double s = 0;
       for (int32_t k = C.child_start[I]; k < C.child_start[I + 1]; ++k)
-        s += L.r[static_cast<std::size_t>(C.children[static_cast<std::size_t>(k)])];
-      C.b[I] = s;
+        s += residual_row(L, static_cast<std::size_t>(C.children[static_cast<std::size_t>(k)]));
+      C.b[I] = static_cast<float>(s);
     }
   });
   cycle(l + 1, threaded_in);
@@ -230,6 +237,11 @@ void StencilMultigrid::vcycle(const std::vector<double>& in, std::vector<double>
   for_range(F.n, 8192, threaded, [&](std::size_t a, std::size_t b) {
     for (std::size_t i = a; i < b; ++i) out[i] = F.x[i];
   });
+}
+
+void StencilMultigrid::vcycle_fine(bool threaded) {
+  DECANT_CHECK(nlev_ > 0, "StencilMultigrid::vcycle_fine: call build() first");
+  cycle(0, threaded);
 }
 
 }  // namespace decant::kernels

@@ -54,9 +54,10 @@ class StencilMultigrid {
     std::vector<int32_t> red, black;             // rows by colour (x + y + z) & 1
     std::vector<int32_t> parent;                 // row of the next coarser level
     std::vector<int32_t> child_start, children;  // rows of the next finer level
-    std::vector<float> x, b, r;
-    // Sizes the row arrays for n rows (off = 0, nbr = -1).
-    void resize(std::size_t rows);
+    std::vector<float> x, b;
+    // Sizes the row arrays for n rows (diag = off = 0, nbr = -1, group = 0), filled in
+    // parallel when `threaded`.
+    void resize(std::size_t rows, bool threaded = false);
   };
 
   struct Options {
@@ -84,6 +85,9 @@ class StencilMultigrid {
   void build(bool threaded = true);
   // out = one V-cycle applied to in (both fine().n long; out is resized).
   void vcycle(const std::vector<double>& in, std::vector<double>& out, bool threaded = true);
+  // The same V-cycle on fine().b (float, written by the caller) into fine().x: lets a
+  // solver fuse the conversions into its own passes (kernels/pressure.cpp).
+  void vcycle_fine(bool threaded = true);
 
   int levels() const { return static_cast<int>(nlev_); }
   std::size_t memory_bytes() const;

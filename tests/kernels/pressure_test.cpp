@@ -24,7 +24,9 @@ struct Tank {
   FaceFlags valid;
   PressureWorkspace ws;
 
-  Tank() {
+  Tank() : Tank(10, 8, 12, 0.8) {}
+  // A larger tank (rows above the kernels' parallel grains, so that `threaded` splits).
+  Tank(int x, int y, int z, double d) : nx(x), ny(y), nz(z), depth(d) {
     std::vector<Int3> cells;
     for (int i = 0; i < nx; ++i)
       for (int j = 0; j < ny; ++j)
@@ -95,9 +97,15 @@ TEST(Pressure, RandomFieldBecomesDivergenceFree) {
 // Multigrid-preconditioned CG needs fewer iterations than Jacobi-PCG on the same system
 // and both reach the tolerance; bitwise identical with one thread and with several.
 TEST(Pressure, MultigridBeatsJacobiAndIsDeterministic) {
-  auto run = [](Preconditioner p, bool threaded, int threads) {
+  struct Out {
+    PressureResult r;
+    std::vector<float> pressure;
+    FaceArrays u;
+    FaceFlags valid;
+  };
+  auto run = [](Preconditioner p, bool threaded, int threads, bool large) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
-    Tank t;
+    Tank t = large ? Tank(40, 24, 24, 1.6) : Tank();
     std::mt19937 rng(11);
     std::uniform_real_distribution<float> d(-1, 1);
     for (auto& a : t.u)
@@ -105,16 +113,77 @@ TEST(Pressure, MultigridBeatsJacobiAndIsDeterministic) {
     PressureOptions o;
     o.preconditioner = p;
     const PressureResult r = project(t.topo, t.phi, t.fraction, t.u_solid, t.u, t.pressure, t.valid, o, t.ws, threaded);
-    return std::make_pair(r, t.pressure);
+    return Out{r, t.pressure, t.u, t.valid};
   };
-  const auto mg = run(Preconditioner::kMultigrid, true, 2);
-  const auto jac = run(Preconditioner::kJacobi, true, 2);
-  EXPECT_LE(mg.first.residual, 1e-5);
-  EXPECT_LE(jac.first.residual, 1e-5);
-  EXPECT_LT(mg.first.iterations, jac.first.iterations);
-  const auto mg1 = run(Preconditioner::kMultigrid, false, 1);
-  EXPECT_EQ(mg1.first.iterations, mg.first.iterations);
-  EXPECT_EQ(mg1.second, mg.second);  // bitwise
+  for (bool large : {false, true}) {
+    SCOPED_TRACE(large ? "40 x 24 x 16 rows" : "10 x 8 x 8 rows");
+    const Out mg = run(Preconditioner::kMultigrid, true, 2, large);
+    const Out jac = run(Preconditioner::kJacobi, true, 2, large);
+    EXPECT_LE(mg.r.residual, 1e-5);
+    EXPECT_LE(jac.r.residual, 1e-5);
+    EXPECT_LT(mg.r.iterations, jac.r.iterations);
+    if (large) {
+      EXPECT_GT(mg.r.unknowns, 8192u);  // several det_sum chunks and parallel tasks
+    }
+    // bitwise with one thread and with two, for both preconditioners
+    for (Preconditioner p : {Preconditioner::kMultigrid, Preconditioner::kJacobi}) {
+      const Out& two = p == Preconditioner::kMultigrid ? mg : jac;
+      const Out one = run(p, false, 1, large);
+      EXPECT_EQ(one.r.iterations, two.r.iterations);
+      EXPECT_EQ(one.r.residual, two.r.residual);
+      EXPECT_EQ(one.pressure, two.pressure);
+      EXPECT_EQ(one.u, two.u);
+      EXPECT_EQ(one.valid, two.valid);
+    }
+  }
+}
+
+// The projection updates exactly the faces the method defines, no more and no fewer:
+// every open face (fraction w > 0) with a liquid cell on either side gets -grad q and is
+// valid iff w >= min_valid_fraction; every other face keeps its velocity bitwise and is
+// invalid. (The update visits liquid rows and their upper neighbours instead of every
+// cell; this is the definition it replaced, checked face by face, including the faces
+// above the free surface whose only liquid cell is below.)
+TEST(Pressure, UpdatesExactlyTheOpenFacesBesideTheLiquid) {
+  Tank t(20, 12, 14, 0.75);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> d(-1, 1);
+  for (auto& a : t.u)
+    for (auto& x : a) x = d(rng);
+  const FaceArrays u0 = t.u;
+  PressureOptions opt;
+  project(t.topo, t.phi, t.fraction, t.u_solid, t.u, t.pressure, t.valid, opt, t.ws);
+  std::size_t updated = 0, kept = 0, above_surface = 0;
+  for (std::size_t b = 0; b < t.topo.num_blocks(); ++b)
+    for (int l = 0; l < kBlockVoxels; ++l) {
+      const std::size_t id = b * kBlockVoxels + static_cast<std::size_t>(l);
+      const Int3 o = t.topo.origin(b), lc0 = local_coord(l);
+      const Int3 c{o.x + lc0.x, o.y + lc0.y, o.z + lc0.z};
+      for (int axis = 0; axis < 3; ++axis) {
+        const std::size_t ax = static_cast<std::size_t>(axis);
+        Int3 lc = c;
+        (axis == 0 ? lc.x : axis == 1 ? lc.y : lc.z) -= 1;
+        const long lo = t.topo.cell_index(lc, -1);
+        const float w = t.fraction[ax][id];
+        const bool liquid_here = t.phi[id] < 0, liquid_below = lo >= 0 && t.phi[static_cast<std::size_t>(lo)] < 0;
+        const bool update = lo >= 0 && w > 0 && (liquid_here || liquid_below);
+        if (update) {
+          ++updated;
+          if (!liquid_here) ++above_surface;
+          ASSERT_EQ(t.valid[ax][id], w >= opt.min_valid_fraction ? 1 : 0) << id << " axis " << axis;
+        } else {
+          ++kept;
+          ASSERT_EQ(t.valid[ax][id], 0) << id << " axis " << axis;
+          ASSERT_EQ(t.u[ax][id], u0[ax][id]) << id << " axis " << axis;
+        }
+        if (!liquid_here) {
+          ASSERT_EQ(t.pressure[id], 0.0f);
+        }
+      }
+    }
+  EXPECT_GT(updated, 0u);
+  EXPECT_GT(kept, 0u);
+  EXPECT_GT(above_surface, 0u);  // the faces only the row below can reach
 }
 
 // A moving floor (a piston at speed V, given as the solid velocity of the closed floor
