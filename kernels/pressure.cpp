@@ -311,9 +311,14 @@ void extrapolate_velocity(const SparseTopology& topo, FaceArrays& u, FaceFlags& 
       }
   });
   constexpr uint64_t kZ0 = 0x0101010101010101ull, kZ7 = 0x8080808080808080ull;
+  for (std::size_t ax = 0; ax < 3; ++ax) next[ax].resize(nw);
   for (int layer = 0; layer < layers; ++layer) {
-    next = mask;
+    // next starts as mask, block by block inside the parallel pass (a block sets bits
+    // only in its own 8 words; the serial copy `next = mask` ran on one core each layer).
     for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
+      for (std::size_t ax = 0; ax < 3; ++ax)
+        std::copy(mask[ax].begin() + static_cast<std::ptrdiff_t>(a * 8), mask[ax].begin() + static_cast<std::ptrdiff_t>(b * 8),
+                  next[ax].begin() + static_cast<std::ptrdiff_t>(a * 8));
       for (std::size_t k = a; k < b; ++k) {
         int side[3][2];
         for (int axis = 0; axis < 3; ++axis)

@@ -204,7 +204,8 @@ void StencilMultigrid::cycle(std::size_t l, bool threaded_in) {
   // children's order (the values of computing every residual first: bitwise as before,
   // one fork/join fewer per level). Grain in coarse rows: about 2048 fine rows a task.
   Level& C = levels_[l + 1];
-  for_range(C.n, 256, threaded, [&](std::size_t a, std::size_t b) {
+  const std::size_t grain = std::max<std::size_t>(1, C.n * 2048 / std::max<std::size_t>(1, L.n));
+  for_range(C.n, grain, threaded, [&](std::size_t a, std::size_t b) {
     for (std::size_t I = a; I < b; ++I) {
       double s = 0;
       for (int32_t k = C.child_start[I]; k < C.child_start[I + 1]; ++k)
