@@ -106,39 +106,46 @@ void StencilMultigrid::build(bool threaded) {
 
 // Level fine + 1 from 2x2x2 aggregates of level `fine`. False if not worth it.
 bool StencilMultigrid::coarsen(std::size_t fine, bool threaded) {
-  std::vector<uint64_t> keys(levels_[fine].n);
+  // The aggregates: (key, row) pairs sorted by key then row. The k-th distinct key is
+  // coarse row k (sorted key order, as before) and its rows, in increasing order, are its
+  // children: the parents and children lists of sorting the distinct keys, binary-searching
+  // every row's key and a stable counting sort by parent, from one sort and one walk
+  // (the search and the two serial counting loops were ~8% of the pressure node's CPU).
+  struct KeyRow {
+    uint64_t key;
+    int32_t row;
+  };
+  const std::size_t nf = levels_[fine].n;
+  std::vector<KeyRow> kr(nf);
   {
     const Level& F = levels_[fine];
-    for_range(F.n, 4096, threaded, [&](std::size_t a, std::size_t b) {
+    for_range(nf, 4096, threaded, [&](std::size_t a, std::size_t b) {
       for (std::size_t i = a; i < b; ++i)
-        keys[i] = pack(F.group[i], {F.coord[i].x >> 1, F.coord[i].y >> 1, F.coord[i].z >> 1});
+        kr[i] = {pack(F.group[i], {F.coord[i].x >> 1, F.coord[i].y >> 1, F.coord[i].z >> 1}), static_cast<int32_t>(i)};
     });
   }
-  std::vector<uint64_t> uniq = keys;
-  tbb::parallel_sort(uniq.begin(), uniq.end());
-  uniq.erase(std::unique(uniq.begin(), uniq.end()), uniq.end());
-  const std::size_t nf = levels_[fine].n;
-  if (uniq.size() < opt_.min_coarse_rows ||
-      static_cast<double>(uniq.size()) > opt_.min_reduction * static_cast<double>(nf))
+  tbb::parallel_sort(kr.begin(), kr.end(), [](const KeyRow& x, const KeyRow& y) {
+    return x.key < y.key || (x.key == y.key && x.row < y.row);
+  });
+  std::size_t nu = 0;
+  for (std::size_t s = 0; s < nf; ++s) nu += (s == 0 || kr[s].key != kr[s - 1].key) ? 1 : 0;
+  if (nu < opt_.min_coarse_rows || static_cast<double>(nu) > opt_.min_reduction * static_cast<double>(nf))
     return false;
   if (levels_.size() <= fine + 1) levels_.emplace_back();
   Level& F = levels_[fine];  // emplace_back may have moved it
   Level& C = levels_[fine + 1];
-  C.n = uniq.size();
+  C.n = nu;
   F.parent.resize(nf);
-  for_range(nf, 4096, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i)
-      F.parent[i] = static_cast<int32_t>(std::lower_bound(uniq.begin(), uniq.end(), keys[i]) - uniq.begin());
-  });
-  // Children lists (stable counting sort by parent).
-  C.child_start.assign(C.n + 1, 0);
-  for (std::size_t i = 0; i < nf; ++i) ++C.child_start[static_cast<std::size_t>(F.parent[i]) + 1];
-  for (std::size_t I = 0; I < C.n; ++I) C.child_start[I + 1] += C.child_start[I];
+  C.child_start.resize(C.n + 1);
   C.children.resize(nf);
   {
-    std::vector<int32_t> cur(C.child_start.begin(), C.child_start.end() - 1);
-    for (std::size_t i = 0; i < nf; ++i)
-      C.children[static_cast<std::size_t>(cur[static_cast<std::size_t>(F.parent[i])]++)] = static_cast<int32_t>(i);
+    int32_t I = -1;
+    for (std::size_t s = 0; s < nf; ++s) {
+      if (s == 0 || kr[s].key != kr[s - 1].key) C.child_start[static_cast<std::size_t>(++I)] = static_cast<int32_t>(s);
+      C.children[s] = kr[s].row;
+      F.parent[static_cast<std::size_t>(kr[s].row)] = I;
+    }
+    C.child_start[C.n] = static_cast<int32_t>(nf);
   }
   C.diag.assign(C.n, 0.0f);
   C.off.assign(6 * C.n, 0.0f);
