@@ -173,7 +173,7 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
   std::vector<double>&x = ws.x, &r = ws.r, &z = ws.z, &p = ws.p, &Ap = ws.Ap;
   // CG with each vector update fused into the pass of the dot product that follows it
   // (det_sum calls f(i) once per i, in its fixed chunks, so the writes inside f are the
-  // loop and the sums are those of separate passes: bitwise as before). Per iteration 4
+  // loop and the sums are those of separate passes: bitwise as before). Per iteration 5
   // parallel passes besides the V-cycle instead of 9 (at ~13k rows each pass is tens of
   // microseconds, and its fork/join was a large part of it on 2 threads).
   float* mg_in = use_mg ? ws.multigrid.fine().b.data() : nullptr;  // the V-cycle's input, float(r)
@@ -200,16 +200,21 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
     double rnorm = bnorm;
     int it = 0;
     while (it < opt.max_iterations) {
-      // Ap = A p and p.Ap in one pass.
-      const double pAp = det_sum(n, threaded, [&](std::size_t i) {
-        double s = A.diag[i] * p[i];
-        for (int d = 0; d < 6; ++d) {
-          const int32_t j = A.nbr[6 * i + static_cast<std::size_t>(d)];
-          if (j >= 0) s += A.off[6 * i + static_cast<std::size_t>(d)] * p[static_cast<std::size_t>(j)];
+      // Ap = A p in its own pass (rows split at 2048, balanced on 2 threads), then p.Ap.
+      // Fused into det_sum's fixed 4096-row chunks the product would run unbalanced (at
+      // 16.8k rows 5 chunks, 3 on one thread: a third of the product's time idle on the
+      // other), by count of rows a larger loss than one fork; not measured (load 6-7).
+      for_range(n, 2048, threaded, [&](std::size_t a, std::size_t b) {
+        for (std::size_t i = a; i < b; ++i) {
+          double s = A.diag[i] * p[i];
+          for (int d = 0; d < 6; ++d) {
+            const int32_t j = A.nbr[6 * i + static_cast<std::size_t>(d)];
+            if (j >= 0) s += A.off[6 * i + static_cast<std::size_t>(d)] * p[static_cast<std::size_t>(j)];
+          }
+          Ap[i] = s;
         }
-        Ap[i] = s;
-        return p[i] * s;
       });
+      const double pAp = det_sum(n, threaded, [&](std::size_t i) { return p[i] * Ap[i]; });
       if (!(pAp > 0)) break;
       const double alpha = rz / pAp;
       // x += alpha p, r -= alpha Ap, the V-cycle's input and r.r in one pass.
