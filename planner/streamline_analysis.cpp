@@ -119,26 +119,36 @@ void StreamlineAnalyser::add_frame(int step, std::span<const Eigen::Vector3f> po
     last_rebase_ = step;
   }
   const std::size_t n = particles();
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 512),
+  // n, Σt, Σt² of the trailing window depend only on the step, not on the particle: once
+  // per frame (they were summed per particle, a K-term loop for each of 60k particles;
+  // the same sums in the same order, so the same bits).
+  WindowTimes wt;
+  for (int s = std::max(0, step - p_.window + 1); s <= step; ++s) {
+    const double tau = s * p_.dt - window_ref_time_;
+    wt.n += 1; wt.st += tau; wt.stt += tau * tau;
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t k = r.begin(); k != r.end(); ++k) {
                         const auto id = ids[k];
                         if (id < 0 || static_cast<std::size_t>(id) >= n)
                           fail("streamline analyser: particle id ", id, " out of range [0, ", n,
                                ") in frame ", step);
-                        process_particle(static_cast<std::size_t>(id), positions[k]);
+                        process_particle(static_cast<std::size_t>(id), positions[k], wt);
                       }
                     });
   ++frames_;
 }
 
-void StreamlineAnalyser::process_particle(std::size_t id, const Eigen::Vector3f& x) {
+void StreamlineAnalyser::process_particle(std::size_t id, const Eigen::Vector3f& x, const WindowTimes& wt) {
   const int i = frames_;  // this frame's step
   const int K = p_.window;
   const Eigen::Vector3d& g = p_.gravity;
-  Eigen::Vector3f* ring = &ring_[id * H_];
-  auto at = [&](int step) -> const Eigen::Vector3f& { return ring[step % H_]; };
-  ring[i % H_] = x;
+  // The ring is slot-major (slot × particle): a frame writes one contiguous slot and reads
+  // another, instead of two cache lines per particle (measured: bench/streamline_bench.cpp).
+  const std::size_t n = flights_.size();
+  auto at = [&](int step) -> const Eigen::Vector3f& { return ring_[static_cast<std::size_t>(step % H_) * n + id]; };
+  ring_[static_cast<std::size_t>(i % H_) * n + id] = x;
 
   // --- trailing K-window sums (sliding; recomputed from the ring when re-based) ---------
   double* w = &window_sums_[id * 7];
@@ -160,12 +170,8 @@ void StreamlineAnalyser::process_particle(std::size_t id, const Eigen::Vector3f&
   w[0] = win.sy.x(); w[1] = win.sy.y(); w[2] = win.sy.z();
   w[3] = win.sty.x(); w[4] = win.sty.y(); w[5] = win.sty.z();
   w[6] = win.syy;
-  // n, st, stt of the window depend only on the steps, not on the particle.
-  win.n = 0; win.st = 0; win.stt = 0;
-  for (int s = first; s <= i; ++s) {
-    const double tau = s * p_.dt - window_ref_time_;
-    win.n += 1; win.st += tau; win.stt += tau * tau;
-  }
+  // n, st, stt of the window depend only on the steps, not on the particle (add_frame).
+  win.n = wt.n; win.st = wt.st; win.stt = wt.stt;
 
   FreeFlight& f = flights_[id];
   Segment& seg = segments_[id];

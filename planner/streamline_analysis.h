@@ -89,12 +89,15 @@ class StreamlineAnalyser {
   struct Segment {
     std::vector<Eigen::Vector3f> points;  // world positions, steps [start, start+size)
   };
-  void process_particle(std::size_t id, const Eigen::Vector3f& x);
+  struct WindowTimes {  // n, Σt, Σt² of the trailing window (the same for every particle)
+    double n = 0, st = 0, stt = 0;
+  };
+  void process_particle(std::size_t id, const Eigen::Vector3f& x, const WindowTimes& wt);
 
   StreamlineParams p_;
   int H_ = 0;
   int frames_ = 0;
-  std::vector<Eigen::Vector3f> ring_;      // particles x H, slot = step % H
+  std::vector<Eigen::Vector3f> ring_;      // H x particles (slot-major), slot = step % H
   std::vector<double> window_sums_;        // per particle: Sy(3), Sty(3), Syy -> 7 doubles
   std::vector<double> segment_sums_;       // per particle: n, St, Stt, Sy(3), Sty(3), Syy -> 10
   std::vector<double> segment_ref_time_;   // per particle: the time origin of segment sums
