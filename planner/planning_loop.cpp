@@ -132,6 +132,10 @@ PassResult simulate_pass(const PouringProblem& problem, const LiquidSetup& liqui
   StreamlineParams sp = options.streamline;
   sp.dt = q.dt;
   sp.gravity = liquid.model->gravity;
+  // Frames analysed 16 at a time, particle by particle (streamline_analysis.h: the same
+  // flights; the analysis's state then goes through the caches once per 16 steps, not once
+  // per step, beside the engine). Terms come up to 16 steps later; nothing waits for them.
+  sp.batch = std::max(sp.batch, 16);
   StreamlineAnalyser analyser(sp, L);
   PassResult result;
   std::mutex analyse_mutex;  // guards analyse_seconds/early_terms against the caller's reads
@@ -176,8 +180,15 @@ PassResult simulate_pass(const PouringProblem& problem, const LiquidSetup& liqui
   }
   sim.flush();
   result.steps = steps;
+  analyser.flush();  // the last, partial batch
 
-  // Particles still in flight at the end of the pass get their terms now.
+  // Particles that settled in the last batch, then those still in flight, get their terms.
+  if (guide) {
+    for (std::size_t id : analyser.take_settled()) {
+      guide->add_term(id, analyser.flight(id).start, analyser.curve_in_container(id));
+      ++result.early_terms;
+    }
+  }
   if (guide)
     for (std::size_t id = 0; id < L; ++id)
       if (analyser.flight(id).valid && analyser.flight(id).growing)

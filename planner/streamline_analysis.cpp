@@ -81,6 +81,7 @@ void StreamlineParams::validate() const {
   const int h = history == 0 ? 4 * window : history;
   if (h < window + 1) fail("streamline history H must exceed K = ", window, ", got ", h);
   if (max_segment < window) fail("streamline max_segment must be >= K = ", window, ", got ", max_segment);
+  if (batch < 1 || batch > 1024) fail("streamline batch must be 1..1024 frames, got ", batch);
   const double L = (window - 1) * dt;
   const double rest_rms = 0.0745 * 0.5 * gravity.norm() * L * L;
   if (rest_rms < 1.5 * epsilon)
@@ -93,7 +94,9 @@ StreamlineAnalyser::StreamlineAnalyser(const StreamlineParams& params, std::size
     : p_(params) {
   p_.validate();
   H_ = p_.history == 0 ? 4 * p_.window : p_.history;
-  ring_.assign(particles * static_cast<std::size_t>(H_), Eigen::Vector3f::Zero());
+  ring_slots_ = H_ + p_.batch - 1;
+  ring_.assign(particles * static_cast<std::size_t>(ring_slots_), Eigen::Vector3f::Zero());
+  pending_.reserve(static_cast<std::size_t>(p_.batch));
   window_sums_.assign(particles * 7, 0.0);
   segment_sums_.assign(particles * 10, 0.0);
   segment_ref_time_.assign(particles, 0.0);
@@ -107,61 +110,82 @@ StreamlineAnalyser::StreamlineAnalyser(const StreamlineParams& params, std::size
 void StreamlineAnalyser::add_frame(int step, std::span<const Eigen::Vector3f> positions,
                                    std::span<const std::int64_t> ids,
                                    const Eigen::Isometry3d& container_pose) {
-  if (step != frames_) fail("streamline analyser expected frame ", frames_, ", got ", step);
+  if (step != added_) fail("streamline analyser expected frame ", added_, ", got ", step);
   if (positions.size() != particles() || ids.size() != particles())
     fail("streamline analyser expected ", particles(), " particles in frame ", step, ", got ",
          positions.size(), " positions and ", ids.size(), " ids");
   poses_.push_back(container_pose);
   // Re-centre the window sums' time origin now and then (conditioning); recomputed below.
-  const bool rebase = step - last_rebase_ >= kRebaseEvery;
-  if (rebase) {
+  if (step - last_rebase_ >= kRebaseEvery) {
     window_ref_time_ = step * p_.dt;
     last_rebase_ = step;
   }
-  const std::size_t n = particles();
+  FrameInfo fi;
+  fi.step = step;
+  fi.ref_time = window_ref_time_;
+  fi.last_rebase = last_rebase_;
   // n, Σt, Σt² of the trailing window depend only on the step, not on the particle: once
   // per frame (they were summed per particle, a K-term loop for each of 60k particles;
   // the same sums in the same order, so the same bits).
-  WindowTimes wt;
   for (int s = std::max(0, step - p_.window + 1); s <= step; ++s) {
     const double tau = s * p_.dt - window_ref_time_;
-    wt.n += 1; wt.st += tau; wt.stt += tau * tau;
+    fi.n += 1; fi.st += tau; fi.stt += tau * tau;
   }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048),
+  const std::size_t n = particles();
+  Eigen::Vector3f* slot = &ring_[static_cast<std::size_t>(step % ring_slots_) * n];
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t k = r.begin(); k != r.end(); ++k) {
                         const auto id = ids[k];
                         if (id < 0 || static_cast<std::size_t>(id) >= n)
                           fail("streamline analyser: particle id ", id, " out of range [0, ", n,
                                ") in frame ", step);
-                        process_particle(static_cast<std::size_t>(id), positions[k], wt);
+                        slot[id] = positions[k];
                       }
                     });
-  ++frames_;
+  pending_.push_back(fi);
+  ++added_;
+  if (static_cast<int>(pending_.size()) >= p_.batch) flush();
 }
 
-void StreamlineAnalyser::process_particle(std::size_t id, const Eigen::Vector3f& x, const WindowTimes& wt) {
-  const int i = frames_;  // this frame's step
+void StreamlineAnalyser::flush() {
+  if (pending_.empty()) return;
+  const std::size_t n = particles();
+  // Particle by particle, its pending frames in order (the state stays in cache).
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t id = r.begin(); id != r.end(); ++id)
+                        for (const FrameInfo& fi : pending_) process_particle(id, fi);
+                    });
+  frames_ += static_cast<int>(pending_.size());
+  pending_.clear();
+}
+
+void StreamlineAnalyser::process_particle(std::size_t id, const FrameInfo& fi) {
+  const int i = fi.step;  // this frame's step
   const int K = p_.window;
   const Eigen::Vector3d& g = p_.gravity;
+  const double window_ref_time = fi.ref_time;
   // The ring is slot-major (slot × particle): a frame writes one contiguous slot and reads
   // another, instead of two cache lines per particle (measured: bench/streamline_bench.cpp).
   const std::size_t n = flights_.size();
-  auto at = [&](int step) -> const Eigen::Vector3f& { return ring_[static_cast<std::size_t>(step % H_) * n + id]; };
-  ring_[static_cast<std::size_t>(i % H_) * n + id] = x;
+  auto at = [&](int step) -> const Eigen::Vector3f& {
+    return ring_[static_cast<std::size_t>(step % ring_slots_) * n + id];
+  };
+  const Eigen::Vector3f x = at(i);
 
   // --- trailing K-window sums (sliding; recomputed from the ring when re-based) ---------
   double* w = &window_sums_[id * 7];
   Sums win;
   const int first = std::max(0, i - K + 1);
-  if (i == last_rebase_ || i < K) {
+  if (i == fi.last_rebase || i < K) {
     // (Re)compute from the ring: cheap, every kRebaseEvery steps or while filling.
-    for (int s = first; s <= i; ++s) win.add(s * p_.dt - window_ref_time_, reduced(at(s), s * p_.dt - window_ref_time_, g));
+    for (int s = first; s <= i; ++s) win.add(s * p_.dt - window_ref_time, reduced(at(s), s * p_.dt - window_ref_time, g));
   } else {
     win.sy = Eigen::Vector3d(w[0], w[1], w[2]);
     win.sty = Eigen::Vector3d(w[3], w[4], w[5]);
     win.syy = w[6];
-    const double tn = i * p_.dt - window_ref_time_, to = (i - K) * p_.dt - window_ref_time_;
+    const double tn = i * p_.dt - window_ref_time, to = (i - K) * p_.dt - window_ref_time;
     const Eigen::Vector3d yn = reduced(x, tn, g), yo = reduced(at(i - K), to, g);
     win.sy += yn - yo;
     win.sty += tn * yn - to * yo;
@@ -171,7 +195,7 @@ void StreamlineAnalyser::process_particle(std::size_t id, const Eigen::Vector3f&
   w[3] = win.sty.x(); w[4] = win.sty.y(); w[5] = win.sty.z();
   w[6] = win.syy;
   // n, st, stt of the window depend only on the steps, not on the particle (add_frame).
-  win.n = wt.n; win.st = wt.st; win.stt = wt.stt;
+  win.n = fi.n; win.st = fi.st; win.stt = fi.stt;
 
   FreeFlight& f = flights_[id];
   Segment& seg = segments_[id];

@@ -43,6 +43,13 @@ struct StreamlineParams {
   Eigen::Vector3d gravity{0.0, 0.0, -9.81};
   int history = 0;                     // H: ring-buffer length; 0 means 4K
   int max_segment = 1024;              // cap on S2 length (steps); growth stops there
+  // Frames analysed together, particle by particle (1: each frame as it comes). With B > 1
+  // add_frame only stores the positions and every B-th frame runs the B frames for each
+  // particle in turn, so its state (window sums, flight, best error: ~100 B) is read and
+  // written once per B frames instead of once per frame — the analysis's memory traffic
+  // shared the caches with the engine beside it. Same per-particle order of operations:
+  // the same flights bit for bit; queries see the frames up to the last flush().
+  int batch = 1;
   void validate() const;               // throws decant::Error naming the bad field
 };
 
@@ -66,8 +73,12 @@ class StreamlineAnalyser {
   void add_frame(int step, std::span<const Eigen::Vector3f> positions,
                  std::span<const std::int64_t> ids, const Eigen::Isometry3d& container_pose);
 
+  // Analyses the frames stored since the last batch (batch > 1); a no-op otherwise. Call
+  // before the queries below once the last frame is in.
+  void flush();
+
   std::size_t particles() const { return flights_.size(); }
-  int frames() const { return frames_; }
+  int frames() const { return frames_; }  // frames analysed (added: frames() + pending)
   const FreeFlight& flight(std::size_t id) const { return flights_[id]; }
   std::size_t valid_count() const;
 
@@ -89,14 +100,20 @@ class StreamlineAnalyser {
   struct Segment {
     std::vector<Eigen::Vector3f> points;  // world positions, steps [start, start+size)
   };
-  struct WindowTimes {  // n, Σt, Σt² of the trailing window (the same for every particle)
-    double n = 0, st = 0, stt = 0;
+  struct FrameInfo {  // what a frame's analysis needs besides the particle's own state
+    int step = 0;
+    double ref_time = 0;  // the window sums' time origin at this frame
+    int last_rebase = 0;  // the step it was set at
+    double n = 0, st = 0, stt = 0;  // n, Σt, Σt² of the trailing window (every particle's)
   };
-  void process_particle(std::size_t id, const Eigen::Vector3f& x, const WindowTimes& wt);
+  void process_particle(std::size_t id, const FrameInfo& fi);
 
   StreamlineParams p_;
   int H_ = 0;
+  int ring_slots_ = 0;                     // H + batch − 1: a batch never overwrites history
   int frames_ = 0;
+  int added_ = 0;                          // frames stored (frames_ + pending_.size())
+  std::vector<FrameInfo> pending_;
   std::vector<Eigen::Vector3f> ring_;      // H x particles (slot-major), slot = step % H
   std::vector<double> window_sums_;        // per particle: Sy(3), Sty(3), Syy -> 7 doubles
   std::vector<double> segment_sums_;       // per particle: n, St, Stt, Sy(3), Sty(3), Syy -> 10

@@ -78,8 +78,12 @@ TEST(StreamlineParams, RejectsWindowTooShortForEpsilon) {
 }
 
 // Runs the analyser over synthetic particles whose ids are shuffled in every frame.
-static std::vector<FreeFlight> analyse(const std::vector<Synthetic>& s, int steps, double noise) {
+static std::vector<FreeFlight> analyse(const std::vector<Synthetic>& s, int steps, double noise,
+                                       int batch = 1, std::vector<std::vector<Eigen::Vector3d>>* curves = nullptr,
+                                       int history = 0) {
   StreamlineParams p;
+  p.batch = batch;
+  p.history = history;
   StreamlineAnalyser analyser(p, s.size());
   StreamlineAnalyser* a = &analyser;
   std::mt19937 rng(42);
@@ -96,9 +100,48 @@ static std::vector<FreeFlight> analyse(const std::vector<Synthetic>& s, int step
     }
     a->add_frame(i, pos, ids, Eigen::Isometry3d::Identity());
   }
+  a->flush();
+  EXPECT_EQ(a->frames(), steps);
   std::vector<FreeFlight> out;
-  for (std::size_t j = 0; j < s.size(); ++j) out.push_back(a->flight(j));
+  for (std::size_t j = 0; j < s.size(); ++j) {
+    out.push_back(a->flight(j));
+    if (curves) curves->push_back(a->curve_in_world(j));
+  }
   return out;
+}
+
+// Batched analysis (StreamlineParams::batch: B frames per particle at a time, as the
+// planning loop runs it) finds exactly the flights and curves of frame-by-frame analysis:
+// the same operations per particle in the same order. Batches of 16 and 7 (not dividing
+// the 140 frames: the last batch is partial), with noise, on the start-finding test's
+// particles plus resting ones; a history short enough that backward growth reaches the
+// end of the ring (where a batch must not have overwritten it).
+TEST(StreamlineAnalysis, BatchedFramesGiveTheSameFlightsBitForBit) {
+  std::vector<Synthetic> s;
+  for (int k = 0; k < 40; ++k)
+    s.push_back({30 + k, 25 + (k % 7), Eigen::Vector3d(0.1 * k, 0.0, 1.0),
+                 Eigen::Vector3d(0.4 + 0.02 * k, 0.1, 0.1), k % 2 == 1});
+  for (int k = 0; k < 5; ++k) s.push_back({1000, 10, Eigen::Vector3d(0, 0.1 * k, 0.2), Eigen::Vector3d(0, 0, 0), false});
+  for (int history : {0, 24}) {  // default 4K; 24 = K + 3 (backward growth hits the ring's end)
+  std::vector<std::vector<Eigen::Vector3d>> c1;
+  const auto f1 = analyse(s, 140, 2e-4, 1, &c1, history);
+  int valid = 0;
+  for (const auto& f : f1) valid += f.valid;
+  EXPECT_GE(valid, 40);  // the comparison is not between empty analyses
+  for (int batch : {16, 7}) {
+    std::vector<std::vector<Eigen::Vector3d>> cb;
+    const auto fb = analyse(s, 140, 2e-4, batch, &cb, history);
+    for (std::size_t j = 0; j < s.size(); ++j) {
+      SCOPED_TRACE("batch " + std::to_string(batch) + " particle " + std::to_string(j));
+      EXPECT_EQ(fb[j].valid, f1[j].valid);
+      EXPECT_EQ(fb[j].start, f1[j].start);
+      EXPECT_EQ(fb[j].end, f1[j].end);
+      EXPECT_EQ(fb[j].error, f1[j].error);  // bitwise
+      EXPECT_EQ(fb[j].growing, f1[j].growing);
+      EXPECT_EQ(cb[j], c1[j]);
+    }
+  }
+  }
 }
 
 TEST(StreamlineAnalysis, FindsStartWithinOneStep) {
