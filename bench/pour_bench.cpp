@@ -27,6 +27,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <cstdint>
 #include <exception>
 #include <string>
 #include <vector>
@@ -153,6 +154,16 @@ int run_engine_only(const planner::PouringProblem& problem, const planner::Liqui
   }
   std::printf("cfl: %ld substeps in %zu steps (%ld steps split), max cfl %.2f voxels, %zu overruns (particle-substeps > %.1f)\n",
               substeps, sim.state().history.size(), split_steps, max_cfl, overruns, model->cfl);
+  // The particles' bits at the end (FNV-1a over positions and velocities): two builds that
+  // claim bitwise-equal kernels must print the same hash.
+  uint64_t hash = 1469598103934665603ull;
+  auto mix = [&hash](const std::vector<kernels::Vec3f>& v) {
+    const auto* b = reinterpret_cast<const unsigned char*>(v.data());
+    for (std::size_t i = 0; i < v.size() * sizeof(kernels::Vec3f); ++i) hash = (hash ^ b[i]) * 1099511628211ull;
+  };
+  mix(sim.state().position);
+  mix(sim.state().velocity);
+  std::printf("state hash %016llx after %zu steps\n", static_cast<unsigned long long>(hash), sim.state().history.size());
   return 0;
 }
 

@@ -54,6 +54,12 @@ struct FluidModel {
   // --- material ----------------------------------------------------------------------
   double density = 1000.0;           // kg/m^3
   double viscosity = 0.001;          // dynamic, Pa s (water); used by the viscosity slot
+  // Relative residual |b - A x|/|b| at which the viscosity solve stops (b = M u*: the
+  // face momenta). 1e-5, the pressure solve's own tolerance: the velocity error it leaves
+  // is ~1e-5 of the flow's (A >= M), far below FLIP's noise, and on the paper cup at
+  // mu 0.5 Pa s it saves a quarter of the iterations of 1e-6 (15 -> 12 per step before
+  // the pour, 34-60 -> 26-42 in it; bench/pour_bench).
+  double viscosity_tolerance = 1e-5;
   Eigen::Vector3d gravity{0.0, 0.0, -9.81};  // m/s^2
   // --- transfer ----------------------------------------------------------------------
   double flip_ratio = 0.97;          // FLIP/PIC blend: 1 = pure FLIP, 0 = pure PIC

@@ -50,6 +50,8 @@ void FluidModel::validate() const {
   DECANT_CHECK(max_substeps >= 1, "FluidModel: max_substeps must be >= 1, got ", max_substeps);
   DECANT_CHECK(density > 0, "FluidModel: density must be > 0 kg/m^3, got ", density);
   DECANT_CHECK(viscosity >= 0, "FluidModel: viscosity must be >= 0 Pa s, got ", viscosity);
+  DECANT_CHECK(viscosity_tolerance > 0 && viscosity_tolerance < 1, "FluidModel: viscosity_tolerance must be in (0,1), got ",
+               viscosity_tolerance);
   DECANT_CHECK(flip_ratio >= 0 && flip_ratio <= 1, "FluidModel: flip_ratio must be in [0,1], got ", flip_ratio);
   DECANT_CHECK(particle_radius > 0.5 && particle_radius < 2, "FluidModel: particle_radius must be in (0.5, 2) voxels, got ",
                particle_radius);

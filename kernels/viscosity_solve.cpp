@@ -473,28 +473,42 @@ void ViscositySystem::strains(bool threaded) {
   });
 }
 
+// Row r of K x (the strains Tc, Te of x already computed): the divergence of the stresses.
+inline double ViscositySystem::gather_row(std::size_t r) const {
+  const int a = row_axis_[r];
+  const std::size_t i = row_loc_[r];
+  const std::vector<double>& tc = Tc_[static_cast<std::size_t>(a)];
+  const long lo = row_nbr_[3 * r];
+  double v = (lo >= 0 ? tc[static_cast<std::size_t>(lo)] : 0.0) - tc[i];
+  int sl = 1;
+  for (int bb = 0; bb < 3; ++bb) {
+    if (bb == a) continue;
+    const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
+    const std::vector<float>& coef = a < bb ? ca_[p] : cb_[p];
+    const std::vector<double>& te = Te_[p];
+    const long up = row_nbr_[3 * r + static_cast<std::size_t>(sl++)];
+    v += coef[i] * te[i];
+    if (up >= 0) v -= coef[static_cast<std::size_t>(up)] * te[static_cast<std::size_t>(up)];
+  }
+  return v;
+}
+
 void ViscositySystem::gather(std::vector<double>& y, bool threaded) {
   const std::size_t n = unknowns();
   y.resize(n);
   for_range(n, 2048, threaded, [&](std::size_t r0, std::size_t r1) {
-    for (std::size_t r = r0; r < r1; ++r) {
-      const int a = row_axis_[r];
-      const std::size_t i = row_loc_[r];
-      const std::vector<double>& tc = Tc_[static_cast<std::size_t>(a)];
-      const long lo = row_nbr_[3 * r];
-      double v = (lo >= 0 ? tc[static_cast<std::size_t>(lo)] : 0.0) - tc[i];
-      int sl = 1;
-      for (int bb = 0; bb < 3; ++bb) {
-        if (bb == a) continue;
-        const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
-        const std::vector<float>& coef = a < bb ? ca_[p] : cb_[p];
-        const std::vector<double>& te = Te_[p];
-        const long up = row_nbr_[3 * r + static_cast<std::size_t>(sl++)];
-        v += coef[i] * te[i];
-        if (up >= 0) v -= coef[static_cast<std::size_t>(up)] * te[static_cast<std::size_t>(up)];
-      }
-      y[r] = v;
-    }
+    for (std::size_t r = r0; r < r1; ++r) y[r] = gather_row(r);
+  });
+}
+
+double ViscositySystem::gather_with_mass_dot(const std::vector<double>& x, std::vector<double>& y, bool threaded) {
+  const std::size_t n = unknowns();
+  y.resize(n);
+  return det_sum(n, threaded, [&](std::size_t r) {
+    const double v = gather_row(r);
+    y[r] = v;
+    y[r] += mass_[r] * x[r];  // as apply(with_mass) adds it: the same rounding
+    return x[r] * y[r];
   });
 }
 
@@ -562,15 +576,6 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
   res.stiffness = S.stiffness_;
   const bool mg = opt.preconditioner == ViscosityPreconditioner::kMultigrid ||
                   (opt.preconditioner == ViscosityPreconditioner::kAuto && S.stiffness_ >= opt.auto_stiffness);
-  auto precondition = [&] {
-    if (mg) {
-      S.mg_.vcycle(S.r_, S.z_, threaded);
-      return;
-    }
-    for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
-      for (std::size_t r = r0; r < r1; ++r) S.z_[r] = S.r_[r] / S.diag_[r];
-    });
-  };
   for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
     for (std::size_t r = r0; r < r1; ++r) S.r_[r] = S.b_[r] - S.q_[r];
   });
@@ -582,29 +587,49 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
       S.build_multigrid(threaded);
       res.levels = S.mg_.levels();
     }
-    precondition();
-    std::copy(S.z_.begin(), S.z_.end(), S.p_.begin());
-    double rz = det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.z_[i]; });
+    // Each pass over the unknowns does all it can (the matrix product's mass term and
+    // p.Ap; the updates of x and r and |r|^2; the Jacobi step and r.z; the new direction
+    // and its scatter into the strain grid): four parallel loops per iteration instead of
+    // ten, on a system of ~30k unknowns (cup pour) where each loop is a few microseconds
+    // of work. Every value and every sum is what the separate loops computed (det_sum's
+    // chunks and order): bitwise the same.
+    auto precondition_dot = [&] {
+      if (mg) {
+        S.mg_.vcycle(S.r_, S.z_, threaded);
+        return det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.z_[i]; });
+      }
+      return det_sum(n, threaded, [&](std::size_t i) {
+        S.z_[i] = S.r_[i] / S.diag_[i];
+        return S.r_[i] * S.z_[i];
+      });
+    };
+    double rz = precondition_dot();
+    for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+      for (std::size_t r = r0; r < r1; ++r) {
+        S.p_[r] = S.z_[r];
+        S.X_[S.row_axis_[r]][S.row_loc_[r]] = S.p_[r];
+      }
+    });
     while (it < opt.max_iterations) {
-      S.apply(S.p_, S.q_, true, threaded);
-      const double pAp = det_sum(n, threaded, [&](std::size_t i) { return S.p_[i] * S.q_[i]; });
+      S.strains(threaded);  // of p, scattered into X_ above
+      const double pAp = S.gather_with_mass_dot(S.p_, S.q_, threaded);
       if (!(pAp > 0)) break;
       const double alpha = rz / pAp;
-      for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
-        for (std::size_t r = r0; r < r1; ++r) {
-          S.x_[r] += alpha * S.p_[r];
-          S.r_[r] -= alpha * S.q_[r];
-        }
-      });
       ++it;
-      rnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.r_[i]; }));
+      rnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) {
+        S.x_[i] += alpha * S.p_[i];
+        S.r_[i] -= alpha * S.q_[i];
+        return S.r_[i] * S.r_[i];
+      }));
       if (rnorm <= opt.tolerance * bnorm) break;
-      precondition();
-      const double rz_new = det_sum(n, threaded, [&](std::size_t i) { return S.r_[i] * S.z_[i]; });
+      const double rz_new = precondition_dot();
       const double beta = rz_new / rz;
       rz = rz_new;
       for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
-        for (std::size_t r = r0; r < r1; ++r) S.p_[r] = S.z_[r] + beta * S.p_[r];
+        for (std::size_t r = r0; r < r1; ++r) {
+          S.p_[r] = S.z_[r] + beta * S.p_[r];
+          S.X_[S.row_axis_[r]][S.row_loc_[r]] = S.p_[r];
+        }
       });
     }
   }

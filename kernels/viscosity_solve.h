@@ -143,6 +143,9 @@ class ViscositySystem {
  private:
   void strains(bool threaded);                       // X -> Tc, Te (work blocks)
   void gather(std::vector<double>& y, bool threaded);  // Tc, Te -> y (unknown rows)
+  double gather_row(std::size_t r) const;             // one row of gather
+  // y = K x + M x from the strains of x (gather, then the mass), returning x . y.
+  double gather_with_mass_dot(const std::vector<double>& x, std::vector<double>& y, bool threaded);
   long loc(long global) const;                       // global cell -> compact index, or -1
 
   // Storage is compact: only the blocks within one block of the liquid (phi < h/2) hold

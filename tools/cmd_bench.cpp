@@ -80,7 +80,7 @@ int run_dambreak(const DamBreakOptions& o) {
   j["viscosity"] = scene.model->viscosity;
   j["viscosity_iterations"] = median_or_zero(vit);  // 0: mu = 0, the solve is skipped
   j["viscosity_residual"] = median_or_zero(vres);
-  j["viscosity_tolerance"] = kernels::ViscosityOptions{}.tolerance;
+  j["viscosity_tolerance"] = scene.model->viscosity_tolerance;
   j["state_bytes_per_particle"] = static_cast<double>(state_bytes) / static_cast<double>(particles);
   j["faults"] = io::faults_to_json(faults);
   for (int k = 0; k < engine::kNodeCount; ++k)

@@ -197,13 +197,14 @@ TEST(SceneViscosity, HighViscosityAtLargeStepIsStable) {
   int max_iterations = 0;
   for (int i = 0; i < 50; ++i) {
     const StepStats& st = sim.step();
-    // The step reports the viscous solve: it ran (mu > 0), converged to the solver's
-    // tolerance, within a bounded iteration count (stiffness 2 mu dt / (rho h^2) = 0.63,
-    // below kAuto's switch: Jacobi-PCG, measured 28-33 per step; bound 40, the kernel
-    // test's bounded-iterations property with room for FLIP's rougher fields).
+    // The step reports the viscous solve: it ran (mu > 0), converged to the model's
+    // tolerance (FluidModel::viscosity_tolerance), within a bounded iteration count
+    // (stiffness 2 mu dt / (rho h^2) = 0.63, below kAuto's switch: Jacobi-PCG, measured
+    // 28-33 per step at tolerance 1e-6, at most 25 at the default 1e-5; bound 40, the
+    // kernel test's bounded-iterations property with room for FLIP's rougher fields).
     EXPECT_GT(st.viscosity_iterations, 0) << "step " << i;
     EXPECT_LE(st.viscosity_iterations, 40) << "step " << i;
-    EXPECT_LE(st.viscosity_residual, kernels::ViscosityOptions{}.tolerance) << "step " << i;
+    EXPECT_LE(st.viscosity_residual, model->viscosity_tolerance) << "step " << i;
     max_iterations = std::max(max_iterations, st.viscosity_iterations);
     const double e1 = kinetic_energy(sim.state());
     worst = std::max(worst, e1 / e - 1);
