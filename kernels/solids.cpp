@@ -184,31 +184,39 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
               nearest[n] = sm.solid;
             }
       }
+      // Walls: the exact open area of an axis-aligned face against an axis-aligned box is a
+      // product of two 1-D overlaps, and a face on a wall plane or outside is closed; both
+      // depend on one coordinate each, so they are tabulated once per block and axis (8
+      // values) instead of per face (two divisions, clamps and branches on each of 1.5k
+      // faces per block). Same operations in the same order as per face, so bitwise the
+      // same. Measured on the walls-only dam break (voxel 0.04 m, 1 thread, alternating
+      // runs): the node 3.96-4.69 ms -> 3.03-3.13 ms per step; the rest is the writes.
+      double overlap[3][kBlockDim];
+      bool closed[3][kBlockDim];
+      if (set.walls.enabled) {
+        const double eps = 1e-6 * h;
+        const int oc[3] = {o.x, o.y, o.z};
+        for (int d = 0; d < 3; ++d)
+          for (int i = 0; i < kBlockDim; ++i) {
+            const double xn = (oc[d] + i) * h;
+            closed[d][i] = xn <= set.walls.lo[d] + eps || xn >= set.walls.hi[d] - eps;
+            const double f0 = (oc[d] + i) * h, f1 = f0 + h;
+            overlap[d][i] = std::clamp((std::min(f1, set.walls.hi[d]) - std::max(f0, set.walls.lo[d])) / h, 0.0, 1.0);
+          }
+      }
       for (int l = 0; l < kBlockVoxels; ++l) {
         const Int3 c = local_coord(l);
+        const int cl[3] = {c.x, c.y, c.z};
         const int cc[3] = {o.x + c.x, o.y + c.y, o.z + c.z};
         const std::size_t id = b * kBlockVoxels + static_cast<std::size_t>(l);
         const bool solids_here = touched && (!active_only || topo.active(id));
         for (int a = 0; a < 3; ++a) {
           const int ua = (a + 1) % 3, va = (a + 2) % 3;
           float f = 1.0f;
-          // Walls: the exact open area of an axis-aligned face against an axis-aligned box
-          // (a product of two overlaps; a face on a wall plane or outside is closed).
-          // Sampling min(x - lo, ...) at corners would halve faces along the box's edges.
-          if (set.walls.enabled) {
-            const double xn = cc[a] * h;
-            const double eps = 1e-6 * h;
-            if (xn <= set.walls.lo[a] + eps || xn >= set.walls.hi[a] - eps) {
-              f = 0.0f;
-            } else {
-              double area = 1.0;
-              for (int t : {ua, va}) {
-                const double f0 = cc[t] * h, f1 = f0 + h;
-                area *= std::clamp((std::min(f1, set.walls.hi[t]) - std::max(f0, set.walls.lo[t])) / h, 0.0, 1.0);
-              }
-              f = static_cast<float>(area);
-            }
-          }
+          // Walls (tabulated above). Sampling min(x - lo, ...) at corners instead would
+          // halve faces along the box's edges.
+          if (set.walls.enabled)
+            f = closed[a][cl[a]] ? 0.0f : static_cast<float>(1.0 * overlap[ua][cl[ua]] * overlap[va][cl[va]]);
           float us = 0;
           if (solids_here) {
             auto at = [&](int du, int dv) {
