@@ -47,6 +47,17 @@ double seconds_since(Clock::time_point t0) {
 
 using kernels::process_cpu_seconds;
 
+// The decisions after refinement step `it` has been simulated — accepted or not
+// (acceptance.h), and whether the loop stops there — made the same way in the loop and
+// when --resume replays a recorded step. Fills it.accept_bar, accepted, outcome_change.
+StopReason decide_step(const AcceptanceRule& rule, const StopRule& stop, AcceptedIterate& acc, LoopIteration& it) {
+  it.accept_bar = acceptance_bar(rule, acc);
+  const double start_in = acc.in_target, in = it.pass.outcome.in_target;
+  it.accepted = it.solve.feasible && accept_step(rule, acc, it.k, it.trajectory, in);
+  it.outcome_change = in - start_in;
+  return refinement_stop(stop, it.delta_q, it.accepted, start_in, in);
+}
+
 }  // namespace
 
 const LoopIteration* best_simulated_iteration(const std::vector<LoopIteration>& iterations) {
@@ -232,11 +243,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
       } else if (it.k >= 3) {
         it.start_k = acc.k;
         it.trust_weight = acc.trust;
-        it.accept_bar = acceptance_bar(rule, acc);
-        const double start_in = acc.in_target;
-        it.accepted = it.solve.feasible && accept_step(rule, acc, it.k, it.trajectory, it.pass.outcome.in_target);
-        it.outcome_change = it.pass.outcome.in_target - start_in;
-        replayed = refinement_stop(stop, it.delta_q, it.accepted, start_in, it.pass.outcome.in_target);
+        replayed = decide_step(rule, stop, acc, it);
       }
     first_k = last.k + 1;
     out.final_outcome = last.pass.outcome;
@@ -324,11 +331,7 @@ PlanResult plan(const PouringProblem& problem, const LiquidSetup& liquid, const 
     it.wall_seconds = seconds_since(tw);
     it.busy_cores = (process_cpu_seconds() - cpu) / std::max(1e-9, it.wall_seconds);
     const bool feasible = solved.record.feasible;
-    it.accept_bar = acceptance_bar(rule, acc);
-    const double start_in = acc.in_target;
-    it.accepted = feasible && accept_step(rule, acc, k, it.trajectory, it.pass.outcome.in_target);
-    it.outcome_change = it.pass.outcome.in_target - start_in;
-    const StopReason why = refinement_stop(stop, it.delta_q, it.accepted, start_in, it.pass.outcome.in_target);
+    const StopReason why = decide_step(rule, stop, acc, it);
     if (it.accepted) guide = std::move(next_guide);
     if (!it.accepted)
       spdlog::info("plan: iteration {} rejected ({:.2f}% in the target, below the bar of {:.2f}%: the best "

@@ -135,12 +135,13 @@ int run_full_plan(const FullPlanOptions& options) {
       if (o.max_iterations < 0 && opt->contains("max_iterations") && (*opt)["max_iterations"].is_number_integer())
         o.max_iterations = (*opt)["max_iterations"].get<int>();
       if (opt->contains("frames") && (*opt)["frames"].is_boolean()) o.frames = o.frames && (*opt)["frames"].get<bool>();
-      if (opt->contains("accept_tolerance") && (*opt)["accept_tolerance"].is_number())
-        recorded_tolerance = (*opt)["accept_tolerance"].get<double>();
-      if (opt->contains("stop_outcome") && (*opt)["stop_outcome"].is_number())
-        recorded_stop_outcome = (*opt)["stop_outcome"].get<double>();
-      if (opt->contains("stop_epsilon") && (*opt)["stop_epsilon"].is_number())
-        recorded_stop_delta = (*opt)["stop_epsilon"].get<double>();
+      const auto number = [&opt](const char* key) -> std::optional<double> {
+        if (opt->contains(key) && (*opt)[key].is_number()) return (*opt)[key].get<double>();
+        return std::nullopt;
+      };
+      recorded_tolerance = number("accept_tolerance");
+      recorded_stop_outcome = number("stop_outcome");
+      recorded_stop_delta = number("stop_epsilon");
     }
     remove_stale_temporaries(dir);
     try {
@@ -183,24 +184,18 @@ int run_full_plan(const FullPlanOptions& options) {
 
   planner::LoopOptions lo = loop_options_from_scene(scene);
   if (o.max_iterations >= 0) lo.max_iterations = o.max_iterations;
-  // A resumed run replays the recorded acceptance decisions with the tolerance they were
-  // made with, even if the scene's has been edited since (the decisions would differ).
-  if (recorded_tolerance && *recorded_tolerance != lo.accept_tolerance) {
-    spdlog::warn("plan --resume: the run was started with /planner/accept_tolerance {}; the scene now says {}; "
-                 "continuing with {}", *recorded_tolerance, lo.accept_tolerance, *recorded_tolerance);
-    lo.accept_tolerance = *recorded_tolerance;
-  }
-  // Likewise the stopping tests: the resumed run stops where the uninterrupted one would.
-  if (recorded_stop_outcome && *recorded_stop_outcome != lo.stop_outcome) {
-    spdlog::warn("plan --resume: the run was started with /planner/stop_outcome {}; the scene now says {}; "
-                 "continuing with {}", *recorded_stop_outcome, lo.stop_outcome, *recorded_stop_outcome);
-    lo.stop_outcome = *recorded_stop_outcome;
-  }
-  if (recorded_stop_delta && *recorded_stop_delta != lo.stop_delta) {
-    spdlog::warn("plan --resume: the run was started with /planner/stop_epsilon {}; the scene now says {}; "
-                 "continuing with {}", *recorded_stop_delta, lo.stop_delta, *recorded_stop_delta);
-    lo.stop_delta = *recorded_stop_delta;
-  }
+  // A resumed run replays the recorded acceptance decisions and stopping tests with the
+  // values they were made with, even if the scene's have been edited since (the decisions
+  // would differ): the resumed run accepts and stops where the uninterrupted one would.
+  const auto keep_recorded = [](const char* field, const std::optional<double>& recorded, double& value) {
+    if (!recorded || *recorded == value) return;
+    spdlog::warn("plan --resume: the run was started with /planner/{} {}; the scene now says {}; continuing with {}",
+                 field, *recorded, value, *recorded);
+    value = *recorded;
+  };
+  keep_recorded("accept_tolerance", recorded_tolerance, lo.accept_tolerance);
+  keep_recorded("stop_outcome", recorded_stop_outcome, lo.stop_outcome);
+  keep_recorded("stop_epsilon", recorded_stop_delta, lo.stop_delta);
   std::atomic<bool>& interrupted = install_interrupt_flag();
   lo.cancel = &interrupted;
   Progress progress(!o.quiet);
