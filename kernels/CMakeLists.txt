@@ -5,6 +5,7 @@ add_library(decant_kernels
   triangle_mesh.cpp
   mesh_level_set.cpp
   level_set.cpp
+  parallel_phases.cpp
   pressure.cpp
   seed.cpp
   solids.cpp

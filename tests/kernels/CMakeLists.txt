@@ -1,6 +1,7 @@
 decant_add_test_executable(decant_kernels_tests
   SOURCES
     finite_test.cpp
+    parallel_phases_test.cpp
     level_set_test.cpp
     mesh_level_set_test.cpp
     pressure_test.cpp
