@@ -245,7 +245,7 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     kernels::particle_cells(h, S.position, cells, thr);
     // Dilation: the trilinear stencil (1) plus the extrapolation band.
     S.topology.rebuild(cells, 1 + m.extrapolation_layers, thr);
-    kernels::bin_particles(S.topology, h, S.position, S.velocity, S.bins, thr);
+    kernels::bin_particles(S.topology, cells, S.position, S.velocity, S.bins, thr);
   });
   auto* fractions = make(Node::kSolidFractions, [this, &S, h, thr, faces_finite] {
     kernels::solid_face_fractions(S.topology, h, graph_->solids_begin, S.fraction, S.u_solid, thr);

@@ -306,8 +306,9 @@ std::size_t SparseTopology::memory_bytes() const {
 }
 
 std::size_t ParticleBins::memory_bytes() const {
-  return cell_start.capacity() * 4 + order.capacity() * 4 + block.capacity() * 4 +
-         sorted_pos.capacity() * 4 + sorted_vel.capacity() * 4;
+  return cell_start.capacity() * 4 + order.capacity() * 4 + block.capacity() * 4 + cell.capacity() * 4 +
+         sorted_pos.capacity() * 4 + sorted_vel.capacity() * 4 +
+         (chunk_offset.capacity() + by_block.capacity() + block_start.capacity()) * 4;
 }
 
 }  // namespace decant::kernels

@@ -126,6 +126,9 @@ struct ParticleBins {
   std::vector<uint32_t> cell;        // original particle index -> its global cell index
   std::vector<float> sorted_pos;     // positions in sorted order, xyz interleaved
   std::vector<float> sorted_vel;     // velocities in sorted order, xyz interleaved
+  // bin_particles' scratch, kept so that a call allocates (and page-faults) nothing once
+  // the arrays have grown: per-chunk block offsets, and the particles ordered by block.
+  std::vector<uint32_t> chunk_offset, by_block, block_start;
   std::size_t memory_bytes() const;
 };
 

@@ -35,89 +35,102 @@ void particle_cells(double h, std::span<const Vec3f> pos, std::vector<Int3>& cel
 
 void bin_particles(const SparseTopology& topo, double h, std::span<const Vec3f> pos,
                    std::span<const Vec3f> vel, ParticleBins& bins, bool threaded) {
+  std::vector<Int3> cells;
+  particle_cells(h, pos, cells, threaded);
+  bin_particles(topo, cells, pos, vel, bins, threaded);
+}
+
+void bin_particles(const SparseTopology& topo, std::span<const Int3> cells, std::span<const Vec3f> pos,
+                   std::span<const Vec3f> vel, ParticleBins& bins, bool threaded) {
   const std::size_t n = pos.size();
-  const double inv = 1.0 / h;
+  DECANT_CHECK(cells.size() == n && vel.size() == n, "bin_particles: expected ", n, " cells and velocities, got ",
+               cells.size(), " cells, ", vel.size(), " velocities");
+  // Stable counting sort by cell in three parallel passes: (1) each fixed chunk of
+  // particles finds its particles' blocks and counts them per block; (2) each chunk
+  // scatters its particles to its own offsets within each block (chunks in order, so the
+  // particles of a block stay in index order); (3) each block sorts its particles by local
+  // cell (512 bins) and copies their positions and velocities into bin order. The result
+  // is the single stable counting sort by global cell (ties by index) it replaces: the
+  // same arrays for any thread count (test Bins.StableSortByCell). Chunks of 4096 split
+  // the dam break's 105k particles into 26 parts (16384 gave 7: 4 against 3 on 2 threads);
+  // the cells come from the topology node, and a particle in the block of the one before
+  // it (the common case) takes no table look-up. Before (dam break, 105k particles,
+  // alternating 1/2 threads in one process): 2.5-3.5 ms on 1 thread, 1.5 ms on 2.
+  const std::size_t nb = topo.num_blocks(), nc = topo.num_cells();
+  constexpr std::size_t kChunk = 4096;
+  const std::size_t nk = std::max<std::size_t>(1, (n + kChunk - 1) / kChunk);
   bins.block.resize(n);
   bins.cell.resize(n);
-  for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-    int last = -1;
-    for (std::size_t i = a; i < b; ++i) {
-      const Int3 c{ifloor(pos[i].x * inv), ifloor(pos[i].y * inv), ifloor(pos[i].z * inv)};
-      const long id = topo.cell_index(c, last);
-      DECANT_CHECK(id >= 0, "bin_particles: particle ", i, " at (", pos[i].x, ", ", pos[i].y, ", ",
-                   pos[i].z, ") lies in no allocated block");
-      last = static_cast<int>(id / kBlockVoxels);
-      bins.block[i] = last;
-      bins.cell[i] = static_cast<uint32_t>(id);
-    }
-  });
-  // Stable counting sort by cell in two parallel passes: (1) by block, each fixed chunk of
-  // particles scattered to its own offsets within each block (chunks in order, so the
-  // particles of a block stay in index order); (2) each block by local cell, 512 bins.
-  // The result is the single stable counting sort by global cell (ties by index) it
-  // replaces (serial, about 1 ms for 105k particles): the same arrays for any thread
-  // count (test Bins.StableSortByCell).
-  const std::size_t nb = topo.num_blocks(), nc = topo.num_cells();
-  constexpr std::size_t kChunk = 16384;
-  const std::size_t nk = std::max<std::size_t>(1, (n + kChunk - 1) / kChunk);
-  std::vector<uint32_t> offset(nk * nb, 0), block_start(nb + 1, 0);
+  bins.chunk_offset.assign(nk * nb, 0);
+  bins.block_start.resize(nb + 1);
   for_range(nk, 1, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
-      uint32_t* cnt = &offset[k * nb];
-      for (std::size_t i = k * kChunk, e = std::min(n, (k + 1) * kChunk); i < e; ++i)
-        ++cnt[static_cast<std::size_t>(bins.block[i])];
+      uint32_t* cnt = &bins.chunk_offset[k * nb];
+      int last = -1;
+      Int3 last_bc{0, 0, 0};
+      for (std::size_t i = k * kChunk, e = std::min(n, (k + 1) * kChunk); i < e; ++i) {
+        const Int3 c = cells[i];
+        const Int3 bc{block_of(c.x), block_of(c.y), block_of(c.z)};
+        if (last < 0 || !(bc == last_bc)) {
+          const long id = topo.cell_index(c, last);
+          DECANT_CHECK(id >= 0, "bin_particles: particle ", i, " at (", pos[i].x, ", ", pos[i].y, ", ", pos[i].z,
+                       ") lies in no allocated block");
+          last = static_cast<int>(id / kBlockVoxels);
+          last_bc = bc;
+        }
+        bins.block[i] = last;
+        bins.cell[i] = static_cast<uint32_t>(static_cast<std::size_t>(last) * kBlockVoxels +
+                                             static_cast<std::size_t>(local_index(c.x, c.y, c.z)));
+        ++cnt[static_cast<std::size_t>(last)];
+      }
     }
   });
   uint32_t running = 0;
   for (std::size_t b = 0; b < nb; ++b) {
-    block_start[b] = running;
+    bins.block_start[b] = running;
     for (std::size_t k = 0; k < nk; ++k) {
-      const uint32_t c = offset[k * nb + b];
-      offset[k * nb + b] = running;
+      const uint32_t c = bins.chunk_offset[k * nb + b];
+      bins.chunk_offset[k * nb + b] = running;
       running += c;
     }
   }
-  block_start[nb] = running;
+  bins.block_start[nb] = running;
   bins.order.resize(n);
-  std::vector<uint32_t> by_block(n);
+  bins.by_block.resize(n);
   for_range(nk, 1, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
-      uint32_t* cur = &offset[k * nb];
+      uint32_t* cur = &bins.chunk_offset[k * nb];
       for (std::size_t i = k * kChunk, e = std::min(n, (k + 1) * kChunk); i < e; ++i)
-        by_block[cur[static_cast<std::size_t>(bins.block[i])]++] = static_cast<uint32_t>(i);
+        bins.by_block[cur[static_cast<std::size_t>(bins.block[i])]++] = static_cast<uint32_t>(i);
     }
   });
   bins.cell_start.resize(nc + 1);
+  bins.sorted_pos.resize(3 * n);
+  bins.sorted_vel.resize(3 * n);
   for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
     std::array<uint32_t, kBlockVoxels + 1> cur;
     for (std::size_t b = b0; b < b1; ++b) {
-      const uint32_t s0 = block_start[b], s1 = block_start[b + 1];
+      const uint32_t s0 = bins.block_start[b], s1 = bins.block_start[b + 1];
       const uint32_t first = static_cast<uint32_t>(b * kBlockVoxels);
       cur.fill(0);
-      for (uint32_t s = s0; s < s1; ++s) ++cur[bins.cell[by_block[s]] - first + 1];
+      for (uint32_t s = s0; s < s1; ++s) ++cur[bins.cell[bins.by_block[s]] - first + 1];
       cur[0] = s0;
       for (int l = 0; l < kBlockVoxels; ++l) cur[static_cast<std::size_t>(l) + 1] += cur[static_cast<std::size_t>(l)];
       std::copy(cur.begin(), cur.end() - 1, bins.cell_start.begin() + static_cast<long>(first));
       for (uint32_t s = s0; s < s1; ++s) {
-        const uint32_t i = by_block[s];
-        bins.order[cur[bins.cell[i] - first]++] = i;
+        const uint32_t i = bins.by_block[s];
+        const uint32_t t = cur[bins.cell[i] - first]++;
+        bins.order[t] = i;
+        bins.sorted_pos[3 * t] = pos[i].x;
+        bins.sorted_pos[3 * t + 1] = pos[i].y;
+        bins.sorted_pos[3 * t + 2] = pos[i].z;
+        bins.sorted_vel[3 * t] = vel[i].x;
+        bins.sorted_vel[3 * t + 1] = vel[i].y;
+        bins.sorted_vel[3 * t + 2] = vel[i].z;
       }
     }
   });
   bins.cell_start[nc] = static_cast<uint32_t>(n);
-  bins.sorted_pos.resize(3 * n);
-  bins.sorted_vel.resize(3 * n);
-  for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t s = a; s < b; ++s) {
-      const uint32_t i = bins.order[s];
-      bins.sorted_pos[3 * s] = pos[i].x;
-      bins.sorted_pos[3 * s + 1] = pos[i].y;
-      bins.sorted_pos[3 * s + 2] = pos[i].z;
-      bins.sorted_vel[3 * s] = vel[i].x;
-      bins.sorted_vel[3 * s + 1] = vel[i].y;
-      bins.sorted_vel[3 * s + 2] = vel[i].z;
-    }
-  });
 }
 
 namespace {
@@ -617,58 +630,66 @@ void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new, c
   });
 }
 
+// Two parallel passes over the blocks: (1) a cell is open if any of its 6 faces (its 3
+// lower ones, stored with it, and the lower faces of its 3 upper neighbours) has a fraction
+// > 0; (2) a closed face (fraction not > 0) is a boundary face if the cell above it (the
+// one it is stored with) or the one below it is open. Each pass works on whole rows of a
+// block (z runs, 8 contiguous values) with the neighbouring blocks' layers taken from the
+// 6 side blocks, so the loops are branch-free and vectorize; the per-cell version it
+// replaces (coordinates decoded and every neighbour looked up cell by cell; kept in
+// tests/kernels/transfer_test.cpp as the reference, SolidBoundaryFaces.SameAsPerCellDefinition)
+// took 1.56 ms on 1 thread and 0.86-1.14 ms on 2 (dam break, 105k particles).
 void solid_boundary_faces(const SparseTopology& topo, const FaceArrays& fraction, FaceFlags& boundary,
                           bool threaded) {
   const std::size_t nb = topo.num_blocks(), nc = topo.num_cells();
-  std::vector<uint8_t> open(nc, 0);
-  constexpr long stride[3] = {64, 8, 1};
-  // Index of the cell next to (block k, local l) along axis at sign s, or -1.
-  auto across = [&](std::size_t k, int l, const int side[3][2], int axis, int s) -> long {
-    const Int3 c = local_coord(l);
-    const int cc[3] = {c.x, c.y, c.z};
-    const long id = static_cast<long>(k) * kBlockVoxels + l;
-    if (s < 0) {
-      if (cc[axis] > 0) return id - stride[axis];
-      return side[axis][0] < 0 ? -1 : static_cast<long>(side[axis][0]) * kBlockVoxels + l + 7 * stride[axis];
-    }
-    if (cc[axis] < kBlockDim - 1) return id + stride[axis];
-    return side[axis][1] < 0 ? -1 : static_cast<long>(side[axis][1]) * kBlockVoxels + l - 7 * stride[axis];
+  for (std::size_t ax = 0; ax < 3; ++ax)
+    DECANT_CHECK(fraction[ax].size() == nc, "solid_boundary_faces: expected ", nc, " face fractions, got ",
+                 fraction[ax].size());
+  std::vector<uint8_t> open(nc);
+  constexpr std::size_t stride[3] = {64, 8, 1};
+  // The block next to k along axis at sign s (0: lower, 1: upper), or -1.
+  auto side = [&](std::size_t k, std::size_t axis, int s) {
+    int d[3] = {0, 0, 0};
+    d[axis] = s ? 1 : -1;
+    return topo.neighbour(k, d[0], d[1], d[2]);
   };
-  auto sides = [&](std::size_t k, int side[3][2]) {
-    for (int axis = 0; axis < 3; ++axis)
-      for (int s = 0; s < 2; ++s) {
-        int d[3] = {0, 0, 0};
-        d[axis] = s ? 1 : -1;
-        side[axis][s] = topo.neighbour(k, d[0], d[1], d[2]);
-      }
-  };
-  for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t k = a; k < b; ++k) {
-      int side[3][2];
-      sides(k, side);
-      for (int l = 0; l < kBlockVoxels; ++l) {
-        const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
-        bool o = false;
-        for (std::size_t ax = 0; ax < 3 && !o; ++ax) {
-          o = fraction[ax][id] > 0.0f;
-          const long up = across(k, l, side, static_cast<int>(ax), +1);
-          o = o || (up >= 0 && fraction[ax][static_cast<std::size_t>(up)] > 0.0f);
+  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t k = b0; k < b1; ++k) {
+      const std::size_t base = k * kBlockVoxels;
+      uint8_t* o = open.data() + base;
+      const float* f[3] = {fraction[0].data() + base, fraction[1].data() + base, fraction[2].data() + base};
+      for (int l = 0; l < kBlockVoxels; ++l)
+        o[l] = static_cast<uint8_t>((f[0][l] > 0.0f) | (f[1][l] > 0.0f) | (f[2][l] > 0.0f));
+      for (std::size_t ax = 0; ax < 3; ++ax) {
+        const std::size_t st = stride[ax];
+        const int up = side(k, ax, 1);
+        const float* fu = up < 0 ? nullptr : fraction[ax].data() + static_cast<std::size_t>(up) * kBlockVoxels;
+        // Runs of 8 st cells share the coordinates across ax: the first 7 st have their
+        // upper neighbour st further in this block, the last st in the upper block.
+        for (std::size_t r = 0; r < static_cast<std::size_t>(kBlockVoxels); r += 8 * st) {
+          for (std::size_t l = r; l < r + 7 * st; ++l) o[l] |= f[ax][l + st] > 0.0f;
+          if (fu)
+            for (std::size_t l = r + 7 * st; l < r + 8 * st; ++l) o[l] |= fu[l - 7 * st] > 0.0f;
         }
-        open[id] = o ? 1 : 0;
       }
     }
   });
-  for (std::size_t ax = 0; ax < 3; ++ax) boundary[ax].assign(nc, 0);
-  for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t k = a; k < b; ++k) {
-      int side[3][2];
-      sides(k, side);
-      for (int l = 0; l < kBlockVoxels; ++l) {
-        const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
-        for (std::size_t ax = 0; ax < 3; ++ax) {
-          if (fraction[ax][id] > 0.0f) continue;
-          const long lo = across(k, l, side, static_cast<int>(ax), -1);
-          boundary[ax][id] = (open[id] || (lo >= 0 && open[static_cast<std::size_t>(lo)])) ? 1 : 0;
+  for (std::size_t ax = 0; ax < 3; ++ax) boundary[ax].resize(nc);
+  for_range(nb, 4, threaded, [&](std::size_t b0, std::size_t b1) {
+    for (std::size_t k = b0; k < b1; ++k) {
+      const std::size_t base = k * kBlockVoxels;
+      const uint8_t* o = open.data() + base;
+      for (std::size_t ax = 0; ax < 3; ++ax) {
+        const std::size_t st = stride[ax];
+        const int lo = side(k, ax, 0);
+        const uint8_t* ol = lo < 0 ? nullptr : open.data() + static_cast<std::size_t>(lo) * kBlockVoxels;
+        const float* f = fraction[ax].data() + base;
+        uint8_t* bd = boundary[ax].data() + base;
+        for (std::size_t r = 0; r < static_cast<std::size_t>(kBlockVoxels); r += 8 * st) {
+          for (std::size_t l = r; l < r + st; ++l)
+            bd[l] = static_cast<uint8_t>(!(f[l] > 0.0f) & ((o[l] | (ol ? ol[l + 7 * st] : uint8_t{0})) != 0));
+          for (std::size_t l = r + st; l < r + 8 * st; ++l)
+            bd[l] = static_cast<uint8_t>(!(f[l] > 0.0f) & ((o[l] | o[l - st]) != 0));
         }
       }
     }

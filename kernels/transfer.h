@@ -41,6 +41,10 @@ void particle_cells(double h, std::span<const Vec3f> pos, std::vector<Int3>& cel
 // particle's cell must be allocated in `topo` (it is, when topo was built from them).
 void bin_particles(const SparseTopology& topo, double h, std::span<const Vec3f> pos,
                    std::span<const Vec3f> vel, ParticleBins& bins, bool threaded = true);
+// The same with the particles' cells given (`cells` as particle_cells computed them from
+// pos: the engine's topology node has them already).
+void bin_particles(const SparseTopology& topo, std::span<const Int3> cells, std::span<const Vec3f> pos,
+                   std::span<const Vec3f> vel, ParticleBins& bins, bool threaded = true);
 
 // Scratch of particles_to_grid, kept across calls by the engine: one face window per block
 // with particles (24 KB each).

@@ -446,3 +446,94 @@ TEST(Seed, EightPerVoxelAndLimits) {
   EXPECT_EQ(seed_particles(region, box, 0.1, o).size(), 96u);
   EXPECT_EQ(seed_particles(region, box, 0.1, o), seed_particles(region, box, 0.1, o));  // fixed seed
 }
+
+namespace {
+// solid_boundary_faces as first written, cell by cell (the definition the row-wise kernel
+// must reproduce flag for flag).
+void reference_boundary_faces(const SparseTopology& topo, const FaceArrays& fraction, FaceFlags& boundary) {
+  const std::size_t nb = topo.num_blocks(), nc = topo.num_cells();
+  std::vector<uint8_t> open(nc, 0);
+  constexpr long stride[3] = {64, 8, 1};
+  // Index of the cell next to (block k, local l) along axis at sign s, or -1.
+  auto across = [&](std::size_t k, int l, const int side[3][2], int axis, int s) -> long {
+    const Int3 c = local_coord(l);
+    const int cc[3] = {c.x, c.y, c.z};
+    const long id = static_cast<long>(k) * kBlockVoxels + l;
+    if (s < 0) {
+      if (cc[axis] > 0) return id - stride[axis];
+      return side[axis][0] < 0 ? -1 : static_cast<long>(side[axis][0]) * kBlockVoxels + l + 7 * stride[axis];
+    }
+    if (cc[axis] < kBlockDim - 1) return id + stride[axis];
+    return side[axis][1] < 0 ? -1 : static_cast<long>(side[axis][1]) * kBlockVoxels + l - 7 * stride[axis];
+  };
+  auto sides = [&](std::size_t k, int side[3][2]) {
+    for (int axis = 0; axis < 3; ++axis)
+      for (int s = 0; s < 2; ++s) {
+        int d[3] = {0, 0, 0};
+        d[axis] = s ? 1 : -1;
+        side[axis][s] = topo.neighbour(k, d[0], d[1], d[2]);
+      }
+  };
+  {
+    for (std::size_t k = 0; k < nb; ++k) {
+      int side[3][2];
+      sides(k, side);
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
+        bool o = false;
+        for (std::size_t ax = 0; ax < 3 && !o; ++ax) {
+          o = fraction[ax][id] > 0.0f;
+          const long up = across(k, l, side, static_cast<int>(ax), +1);
+          o = o || (up >= 0 && fraction[ax][static_cast<std::size_t>(up)] > 0.0f);
+        }
+        open[id] = o ? 1 : 0;
+      }
+    }
+  }
+  for (std::size_t ax = 0; ax < 3; ++ax) boundary[ax].assign(nc, 0);
+  {
+    for (std::size_t k = 0; k < nb; ++k) {
+      int side[3][2];
+      sides(k, side);
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const std::size_t id = k * kBlockVoxels + static_cast<std::size_t>(l);
+        for (std::size_t ax = 0; ax < 3; ++ax) {
+          if (fraction[ax][id] > 0.0f) continue;
+          const long lo = across(k, l, side, static_cast<int>(ax), -1);
+          boundary[ax][id] = (open[id] || (lo >= 0 && open[static_cast<std::size_t>(lo)])) ? 1 : 0;
+        }
+      }
+    }
+  }
+}
+}  // namespace
+
+// Random fractions (half of them exactly 0, some NaN, negative or tiny) on a topology with
+// missing neighbour blocks: the same flags as the per-cell definition, serial and threaded.
+// Flags are exact, so the comparison is equality.
+TEST(SolidBoundaryFaces, SameAsPerCellDefinition) {
+  Blob s = random_blob(3000, 21);
+  const std::size_t nc = s.topo.num_cells();
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> pick(0, 9);
+  FaceArrays fr;
+  for (auto& f : fr) {
+    f.resize(nc);
+    for (float& x : f) {
+      const int p = pick(rng);
+      x = p < 5 ? 0.0f : p == 5 ? std::nanf("") : p == 6 ? -0.25f : p == 7 ? 1e-30f : 0.5f;
+    }
+  }
+  FaceFlags want, got, serial;
+  reference_boundary_faces(s.topo, fr, want);
+  solid_boundary_faces(s.topo, fr, got, true);
+  solid_boundary_faces(s.topo, fr, serial, false);
+  std::size_t on = 0;
+  for (std::size_t a = 0; a < 3; ++a) {
+    ASSERT_EQ(got[a], want[a]) << "axis " << a;
+    ASSERT_EQ(serial[a], want[a]) << "axis " << a;
+    for (uint8_t v : want[a]) on += v;
+  }
+  EXPECT_GT(on, nc / 20);  // the flags are not all off (a test that could not fail)
+  EXPECT_GT(s.topo.num_blocks(), 8u);
+}
