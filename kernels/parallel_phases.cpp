@@ -42,13 +42,14 @@ int PhaseTeam::available(int cap) {
   return std::max(p, 1);
 }
 
-bool PhaseTeam::claim(std::size_t& c) {
+bool PhaseTeam::claim(std::size_t& c, bool front) {
   uint64_t v = state_.load(std::memory_order_acquire);
   for (;;) {
-    const uint64_t n = (v >> 16) & kLow16, k = v & kLow16;
-    if (k >= n) return false;
-    if (state_.compare_exchange_weak(v, v + 1, std::memory_order_acq_rel, std::memory_order_acquire)) {
-      c = static_cast<std::size_t>(k);
+    const uint64_t f = (v >> 16) & kLow16, b = v & kLow16;
+    if (f >= b) return false;
+    const uint64_t next = front ? v + (uint64_t{1} << 16) : v - 1;
+    if (state_.compare_exchange_weak(v, next, std::memory_order_acq_rel, std::memory_order_acquire)) {
+      c = static_cast<std::size_t>(front ? f : b - 1);
       return true;
     }
   }
@@ -74,9 +75,9 @@ void PhaseTeam::publish_and_run(std::size_t nchunks, Fn fn, void* ctx) {
   ctx_ = ctx;
   done_.store(0, std::memory_order_relaxed);
   ++epoch_;
-  state_.store(word(epoch_, nchunks, 0), std::memory_order_release);
+  state_.store(word(epoch_, 0, nchunks), std::memory_order_release);
   std::size_t c;
-  while (claim(c)) run_chunk(fn, ctx, c);
+  while (claim(c, true)) run_chunk(fn, ctx, c);
   // Only chunks a running helper has claimed are outstanding.
   wait_until([&] { return done_.load(std::memory_order_acquire) == nchunks; });
   if (failed_.load(std::memory_order_acquire)) {
@@ -93,7 +94,7 @@ void PhaseTeam::help() {
     // Read before the claim: a phase published between a failed claim and this read
     // would otherwise look "seen" and be missed until the next one.
     const uint64_t seen = state_.load(std::memory_order_acquire);
-    if (claim(c)) {
+    if (claim(c, false)) {
       // The claim succeeded in the current epoch: the program cannot publish the next
       // phase (and overwrite fn_/ctx_) before this chunk is counted done.
       run_chunk(fn_, ctx_, c);

@@ -3,11 +3,14 @@
 //        data-parallel phases (the passes of a CG iteration, the sweeps of a V-cycle)
 //        instead of one tbb::parallel_for fork/join per pass.
 //
-// Why: the pressure solve of the dam break (voxel 0.04 m, ~18k rows) ran ~139 parallel
-// loops per solve (8 CG iterations x ~17: 5 in CG, ~11 per V-cycle), each a few tens of
-// microseconds of work. Each fork/join costs the second core a wake-up and a steal
-// (bench/kernels_bench.cpp, BM_ForkJoin*: see the figures there), so two threads ran the
-// solve only ~1.45x faster than one. Here the calling thread (the "program") runs the
+// Why: the pressure solve of the dam break (voxel 0.04 m, ~18k rows, 4 multigrid levels of
+// 18k / 3.2k / 630 / 147 rows) ran ~139 parallel loops per solve (8 CG iterations x ~17:
+// 5 in CG, ~11 per V-cycle), each a few tens of microseconds of work. Measured
+// (bench/kernels_bench.cpp, 2 chunks of 30 us, 64 loops back to back, 2 threads):
+// tbb::parallel_for 32.7 us per loop, 40.1 us with 5 us of serial code between loops
+// (2.7-5 us of overhead each), a phase here 31.6 us (1.6 us); an empty phase 0.4 us. On
+// the dam break (2 threads, 4 alternating pairs, load 2.9-3.4) the pressure node went from
+// 8.3-10.2 ms to 7.0-7.9 ms. The calling thread (the "program") runs the
 // serial code and publishes each phase; up to P - 1 helper tasks (P = the arena's
 // concurrency) stay in the region between phases and claim the phase's fixed chunks with
 // an atomic counter; a phase is complete when its done-count reaches its chunk count.
@@ -91,18 +94,25 @@ class PhaseTeam {
   static void call(void* ctx, std::size_t c) {
     (*static_cast<std::remove_reference_t<Body>*>(ctx))(c);
   }
-  static uint64_t word(uint32_t epoch, std::size_t n, std::size_t claimed) {
-    return (static_cast<uint64_t>(epoch) << 32) | (static_cast<uint64_t>(n) << 16) | static_cast<uint64_t>(claimed);
+  static uint64_t word(uint32_t epoch, std::size_t front, std::size_t back) {
+    return (static_cast<uint64_t>(epoch) << 32) | (static_cast<uint64_t>(front) << 16) | static_cast<uint64_t>(back);
   }
-  // Claims a chunk of the current phase; false when none is left.
-  bool claim(std::size_t& c);
+  // Claims a chunk of the current phase, the lowest unclaimed one (`front`, the program) or
+  // the highest (the helpers); false when none is left. From both ends, so that the
+  // program keeps the first rows and a helper the last ones in every phase, as
+  // tbb::parallel_for's halving split does: each core finds its rows' matrix and vectors
+  // in its own cache from one phase to the next. Claiming in one order from one counter
+  // (chunk 0 to the program, 1 to a helper, 2 to the program, ...) made the dam break's
+  // pressure node slower on 2 threads than the parallel_for version (8.3-8.9 against
+  // 7.1-7.4 ms, 4 alternating pairs, load 1.8).
+  bool claim(std::size_t& c, bool front);
   void run_chunk(Fn fn, void* ctx, std::size_t c);
   void publish_and_run(std::size_t nchunks, Fn fn, void* ctx);
 
   const int participants_;
-  // epoch (32 bits) | chunks of the phase (16) | chunks claimed (16): one word, so that a
-  // claim is tied to its phase (a helper still holding an old epoch cannot claim a chunk
-  // of the next phase).
+  // epoch (32 bits) | next chunk from the front (16) | one past the next chunk from the
+  // back (16): one word, so that a claim is tied to its phase (a helper still holding an
+  // old epoch cannot claim a chunk of the next phase). Chunks [front, back) are unclaimed.
   alignas(64) std::atomic<uint64_t> state_{0};
   alignas(64) std::atomic<uint32_t> done_{0};
   std::atomic<bool> stop_{false};

@@ -1,5 +1,6 @@
 #include "kernels/pressure.h"
 
+#include "kernels/parallel_phases.h"
 #include "kernels/parallel_range.h"
 
 #include <tbb/blocked_range.h>
@@ -177,34 +178,38 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
   // parallel passes besides the V-cycle instead of 9 (at ~13k rows each pass is tens of
   // microseconds, and its fork/join was a large part of it on 2 threads).
   float* mg_in = use_mg ? ws.multigrid.fine().b.data() : nullptr;  // the V-cycle's input, float(r)
-  const double bnorm = std::sqrt(det_sum(n, threaded, [&](std::size_t i) {
-    if (mg_in) mg_in[i] = static_cast<float>(r[i]);
-    return rhs[i] * rhs[i];
-  }));
-  // z = M^-1 r (the V-cycle reads mg_in, written by the pass before) and r.z.
-  auto precondition_dot = [&]() {
-    if (!use_mg) return det_sum(n, threaded, [&](std::size_t i) {
-        z[i] = r[i] / A.diag[i];
+  // The whole solve is one run_phases region (kernels/parallel_phases.h): each pass below
+  // and each pass of the V-cycle is a phase of the same team, ~17 per iteration, instead
+  // of a tbb::parallel_for each. The sums are the team's fixed-chunk sums, bitwise det_sum's.
+  run_phases(threaded, [&](PhaseTeam& team) {
+    const double bnorm = std::sqrt(team.sum(n, [&](std::size_t i) {
+      if (mg_in) mg_in[i] = static_cast<float>(r[i]);
+      return rhs[i] * rhs[i];
+    }));
+    // z = M^-1 r (the V-cycle reads mg_in, written by the pass before) and r.z; also
+    // p = z when `first`.
+    auto precondition_dot = [&](bool first) {
+      if (!use_mg) return team.sum(n, [&](std::size_t i) {
+          z[i] = r[i] / A.diag[i];
+          if (first) p[i] = z[i];
+          return r[i] * z[i];
+        });
+      ws.multigrid.vcycle_fine(team);
+      const std::vector<float>& mg_out = ws.multigrid.fine().x;
+      return team.sum(n, [&](std::size_t i) {
+        z[i] = mg_out[i];
+        if (first) p[i] = z[i];
         return r[i] * z[i];
       });
-    ws.multigrid.vcycle_fine(threaded);
-    const std::vector<float>& mg_out = ws.multigrid.fine().x;
-    return det_sum(n, threaded, [&](std::size_t i) {
-      z[i] = mg_out[i];
-      return r[i] * z[i];
-    });
-  };
-  if (bnorm > 0) {
-    double rz = precondition_dot();
-    std::copy(z.begin(), z.end(), p.begin());
+    };
+    if (!(bnorm > 0)) return;
+    double rz = precondition_dot(true);
     double rnorm = bnorm;
     int it = 0;
     while (it < opt.max_iterations) {
-      // Ap = A p in its own pass (rows split at 2048, balanced on 2 threads), then p.Ap.
-      // Fused into det_sum's fixed 4096-row chunks the product would run unbalanced (at
-      // 16.8k rows 5 chunks, 3 on one thread: a third of the product's time idle on the
-      // other), by count of rows a larger loss than one fork; not measured (load 6-7).
-      for_range(n, 2048, threaded, [&](std::size_t a, std::size_t b) {
+      // Ap = A p in its own pass (chunks of 1024 rows balance 2 threads), then p.Ap in
+      // det_sum's fixed 4096-row chunks.
+      team.for_chunks(n, 1024, [&](std::size_t a, std::size_t b) {
         for (std::size_t i = a; i < b; ++i) {
           double s = A.diag[i] * p[i];
           for (int d = 0; d < 6; ++d) {
@@ -214,11 +219,11 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
           Ap[i] = s;
         }
       });
-      const double pAp = det_sum(n, threaded, [&](std::size_t i) { return p[i] * Ap[i]; });
+      const double pAp = team.sum(n, [&](std::size_t i) { return p[i] * Ap[i]; });
       if (!(pAp > 0)) break;
       const double alpha = rz / pAp;
       // x += alpha p, r -= alpha Ap, the V-cycle's input and r.r in one pass.
-      const double rr = det_sum(n, threaded, [&](std::size_t i) {
+      const double rr = team.sum(n, [&](std::size_t i) {
         x[i] += alpha * p[i];
         r[i] -= alpha * Ap[i];
         if (mg_in) mg_in[i] = static_cast<float>(r[i]);
@@ -227,16 +232,16 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
       ++it;
       rnorm = std::sqrt(rr);
       if (rnorm <= opt.tolerance * bnorm) break;
-      const double rz_new = precondition_dot();
+      const double rz_new = precondition_dot(false);
       const double beta = rz_new / rz;
       rz = rz_new;
-      for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
+      team.for_chunks(n, 2048, [&](std::size_t a, std::size_t b) {
         for (std::size_t i = a; i < b; ++i) p[i] = z[i] + beta * p[i];
       });
     }
     res.iterations = it;
     res.residual = rnorm / bnorm;
-  }
+  });
   // Pressure per cell and the gradient update on the faces, row by row: a face is updated
   // when it is open (w > 0) and one of its two cells is liquid. Row r (cell c) updates the
   // three faces of c (its lower faces, c liquid) and, on each axis, the face of its upper

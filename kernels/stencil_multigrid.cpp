@@ -1,5 +1,6 @@
 #include "kernels/stencil_multigrid.h"
 
+#include "kernels/parallel_phases.h"
 #include "kernels/parallel_range.h"
 
 #include <tbb/blocked_range.h>
@@ -34,9 +35,14 @@ inline float residual_row(const Level& L, std::size_t i) {
   return static_cast<float>(s);
 }
 
+// Rows per chunk of a V-cycle phase. With the phases of one region (a few hundred
+// nanoseconds each to publish and complete) chunks can be small enough to balance 2 threads
+// on a colour of the dam break's top level (~9k rows: 9 chunks).
+constexpr std::size_t kRowsPerChunk = 1024;
+
 // One Gauss-Seidel sweep over the rows of one colour (they read only the other colour).
-void sweep(Level& L, const std::vector<int32_t>& rows, bool threaded) {
-  for_range(rows.size(), 2048, threaded, [&](std::size_t a, std::size_t b) {
+void sweep(Level& L, const std::vector<int32_t>& rows, PhaseTeam& team, bool parallel) {
+  team.for_chunks(rows.size(), kRowsPerChunk, [&](std::size_t a, std::size_t b) {
     for (std::size_t k = a; k < b; ++k) {
       const std::size_t i = static_cast<std::size_t>(rows[k]);
       double s = L.b[i];
@@ -46,7 +52,7 @@ void sweep(Level& L, const std::vector<int32_t>& rows, bool threaded) {
       }
       L.x[i] = static_cast<float>(s / L.diag[i]);
     }
-  });
+  }, parallel);
 }
 
 void finish_level(Level& L) {
@@ -187,49 +193,73 @@ bool StencilMultigrid::coarsen(std::size_t fine, bool threaded) {
   return true;
 }
 
-void StencilMultigrid::cycle(std::size_t l, bool threaded_in) {
+void StencilMultigrid::cycle(std::size_t l, PhaseTeam& team) {
   Level& L = levels_[l];
-  const bool threaded = threaded_in && L.n >= opt_.serial_below;
-  std::fill(L.x.begin(), L.x.end(), 0.0);
-  if (l + 1 == nlev_) {
+  // Levels below serial_below run on the program's thread alone (the helpers wait).
+  const bool par = L.n >= opt_.serial_below;
+  const bool coarsest = l + 1 == nlev_;
+  // x = 0. The first sweep (red) overwrites every red row without reading it, so only the
+  // black rows need the zero (all rows when no sweep comes first).
+  const bool red_first = coarsest ? opt_.coarsest_sweeps > 0 : opt_.smooth > 0;
+  const std::vector<int32_t>& zero_rows = L.black;
+  if (red_first) {
+    team.for_chunks(zero_rows.size(), 4 * kRowsPerChunk, [&](std::size_t a, std::size_t b) {
+      for (std::size_t k = a; k < b; ++k) L.x[static_cast<std::size_t>(zero_rows[k])] = 0.0f;
+    }, par);
+  } else {
+    team.for_chunks(L.n, 4 * kRowsPerChunk, [&](std::size_t a, std::size_t b) {
+      std::fill(L.x.begin() + static_cast<std::ptrdiff_t>(a), L.x.begin() + static_cast<std::ptrdiff_t>(b), 0.0f);
+    }, par);
+  }
+  if (coarsest) {
     for (int k = 0; k < opt_.coarsest_sweeps; ++k) {
-      sweep(L, L.red, threaded);
-      sweep(L, L.black, threaded);
+      sweep(L, L.red, team, par);
+      sweep(L, L.black, team, par);
     }
     for (int k = 0; k < opt_.coarsest_sweeps; ++k) {
-      sweep(L, L.black, threaded);
-      sweep(L, L.red, threaded);
+      sweep(L, L.black, team, par);
+      sweep(L, L.red, team, par);
     }
     return;
   }
   for (int k = 0; k < opt_.smooth; ++k) {
-    sweep(L, L.red, threaded);
-    sweep(L, L.black, threaded);
+    sweep(L, L.red, team, par);
+    sweep(L, L.black, team, par);
   }
   // Residual and restriction in one pass over the coarse rows: each fine row has one
-  // parent, so its residual is computed once, by its parent's task, and summed in the
-  // children's order (the values of computing every residual first: bitwise as before,
-  // one fork/join fewer per level). Grain in coarse rows: about 2048 fine rows a task.
+  // parent, so its residual is computed once, by its parent's chunk, and summed in the
+  // children's order (the values of computing every residual first). Chunks of about
+  // kRowsPerChunk fine rows.
   Level& C = levels_[l + 1];
-  const std::size_t grain = std::max<std::size_t>(1, C.n * 2048 / std::max<std::size_t>(1, L.n));
-  for_range(C.n, grain, threaded, [&](std::size_t a, std::size_t b) {
+  const std::size_t grain = std::max<std::size_t>(1, C.n * kRowsPerChunk / std::max<std::size_t>(1, L.n));
+  team.for_chunks(C.n, grain, [&](std::size_t a, std::size_t b) {
     for (std::size_t I = a; I < b; ++I) {
       double s = 0;
       for (int32_t k = C.child_start[I]; k < C.child_start[I + 1]; ++k)
         s += residual_row(L, static_cast<std::size_t>(C.children[static_cast<std::size_t>(k)]));
       C.b[I] = static_cast<float>(s);
     }
-  });
-  cycle(l + 1, threaded_in);
-  Level& L2 = levels_[l];
-  const Level& C2 = levels_[l + 1];
+  }, par);
+  cycle(l + 1, team);
   const float scale = static_cast<float>(opt_.coarse_scale);
-  for_range(L2.n, 4096, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i) L2.x[i] += scale * C2.x[static_cast<std::size_t>(L2.parent[i])];
-  });
+  // The correction. The black sweep that follows overwrites every black row without
+  // reading it, so only the red rows need it (all rows when no sweep follows): the same
+  // values as correcting every row, half the pass.
+  auto correct = [&](const int32_t* rows, std::size_t count) {
+    team.for_chunks(count, 4 * kRowsPerChunk, [&](std::size_t a, std::size_t b) {
+      for (std::size_t k = a; k < b; ++k) {
+        const std::size_t i = rows ? static_cast<std::size_t>(rows[k]) : k;
+        L.x[i] += scale * C.x[static_cast<std::size_t>(L.parent[i])];
+      }
+    }, par);
+  };
+  if (opt_.smooth > 0)
+    correct(L.red.data(), L.red.size());
+  else
+    correct(nullptr, L.n);
   for (int k = 0; k < opt_.smooth; ++k) {
-    sweep(L2, L2.black, threaded);
-    sweep(L2, L2.red, threaded);
+    sweep(L, L.black, team, par);
+    sweep(L, L.red, team, par);
   }
 }
 
@@ -237,19 +267,26 @@ void StencilMultigrid::vcycle(const std::vector<double>& in, std::vector<double>
   Level& F = fine();
   DECANT_CHECK(nlev_ > 0 && in.size() == F.n, "StencilMultigrid::vcycle: expected ", F.n,
                " values after build(), got ", in.size());
-  for_range(F.n, 8192, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i) F.b[i] = static_cast<float>(in[i]);
-  });
-  cycle(0, threaded);
   out.resize(F.n);
-  for_range(F.n, 8192, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i) out[i] = F.x[i];
+  run_phases(threaded, [&](PhaseTeam& team) {
+    team.for_chunks(F.n, 8192, [&](std::size_t a, std::size_t b) {
+      for (std::size_t i = a; i < b; ++i) F.b[i] = static_cast<float>(in[i]);
+    });
+    cycle(0, team);
+    team.for_chunks(F.n, 8192, [&](std::size_t a, std::size_t b) {
+      for (std::size_t i = a; i < b; ++i) out[i] = F.x[i];
+    });
   });
 }
 
 void StencilMultigrid::vcycle_fine(bool threaded) {
   DECANT_CHECK(nlev_ > 0, "StencilMultigrid::vcycle_fine: call build() first");
-  cycle(0, threaded);
+  run_phases(threaded, [&](PhaseTeam& team) { cycle(0, team); });
+}
+
+void StencilMultigrid::vcycle_fine(PhaseTeam& team) {
+  DECANT_CHECK(nlev_ > 0, "StencilMultigrid::vcycle_fine: call build() first");
+  cycle(0, team);
 }
 
 }  // namespace decant::kernels

@@ -43,6 +43,8 @@
 
 namespace decant::kernels {
 
+class PhaseTeam;  // kernels/parallel_phases.h
+
 class StencilMultigrid {
  public:
   struct Level {
@@ -88,13 +90,17 @@ class StencilMultigrid {
   // The same V-cycle on fine().b (float, written by the caller) into fine().x: lets a
   // solver fuse the conversions into its own passes (kernels/pressure.cpp).
   void vcycle_fine(bool threaded = true);
+  // The same inside a solver's run_phases region (kernels/parallel_phases.h): each level's
+  // passes are phases of `team`, not parallel loops of their own (one region per CG
+  // iteration instead of ~11 fork/joins per V-cycle).
+  void vcycle_fine(PhaseTeam& team);
 
   int levels() const { return static_cast<int>(nlev_); }
   std::size_t memory_bytes() const;
 
  private:
   bool coarsen(std::size_t fine, bool threaded);
-  void cycle(std::size_t l, bool threaded);
+  void cycle(std::size_t l, PhaseTeam& team);
 
   Options opt_;
   std::vector<Level> levels_;
