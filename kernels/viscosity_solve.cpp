@@ -78,6 +78,8 @@ std::size_t ViscositySystem::memory_bytes() const {
        (mass_.capacity() + diag_.capacity() + x_.capacity() + r_.capacity() + z_.capacity() + p_.capacity() +
         q_.capacity() + b_.capacity()) * 8;
   for (std::size_t a = 0; a < 3; ++a) s += row_of_[a].capacity() * 4;
+  s += (work_of_.capacity() + wrow_.capacity() + wcoef_.capacity() + rwork_.capacity() + rcoef_.capacity()) * 4 +
+       tw_.capacity() * 8;
   return s + mg_.memory_bytes();
 }
 
@@ -397,6 +399,129 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       }
     }
   });
+  if (opt.dense_product) build_dense(threaded);
+}
+
+// The dense product's stencils (see the header), from the grid's: every value the grid
+// path reads, looked up once per build instead of through X and the compact strain grids
+// every iteration (cup pour at voxel 3 mm: ~27k unknowns and ~25k stressed cells among
+// ~100k cells of the relevant blocks; the grid path's working set is several times the
+// dense one's).
+void ViscositySystem::build_dense(bool threaded) {
+  const std::size_t nr = rel_blocks_.size(), ncr = nr * kNc, n = unknowns();
+  std::vector<std::size_t> wstart(nr + 1, 0);
+  for (std::size_t k = 0; k < nr; ++k) wstart[k + 1] = wstart[k] + work_count_[k];
+  nwork_ = wstart[nr];
+  const int32_t zw = static_cast<int32_t>(nwork_), zr = static_cast<int32_t>(n);
+  work_of_.resize(ncr);
+  wrow_.resize(12 * nwork_);
+  wcoef_.resize(10 * nwork_);
+  tw_.assign(6 * (nwork_ + 1), 0.0);
+  rwork_.resize(4 * n);
+  rcoef_.resize(4 * n);
+  for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k) {
+      std::fill(work_of_.begin() + static_cast<std::ptrdiff_t>(k * kNc),
+                work_of_.begin() + static_cast<std::ptrdiff_t>((k + 1) * kNc), zw);
+      for (uint32_t t = 0; t < work_count_[k]; ++t)
+        work_of_[k * kNc + work_cells_[k * kNc + t]] = static_cast<int32_t>(wstart[k] + t);
+    }
+  });
+  auto row_at = [&](int a, int32_t j) {
+    if (j < 0) return zr;
+    const int32_t r = row_of_[static_cast<std::size_t>(a)][static_cast<std::size_t>(j)];
+    return r < 0 ? zr : r;
+  };
+  for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k)
+      for (uint32_t t = 0; t < work_count_[k]; ++t) {
+        const std::size_t w = wstart[k] + t;
+        const int32_t i = static_cast<int32_t>(k * kNc + work_cells_[k * kNc + t]);
+        const int32_t* up = &work_nbr_[6 * (k * kNc + t)];
+        const int32_t* lo = up + 3;
+        int32_t* R = &wrow_[12 * w];
+        float* C = &wcoef_[10 * w];
+        const std::size_t ii = static_cast<std::size_t>(i);
+        for (int a = 0; a < 3; ++a) {
+          R[a] = row_at(a, i);
+          R[3 + a] = row_at(a, up[a]);
+        }
+        C[0] = wc_[ii];
+        for (int p = 0; p < 3; ++p) {
+          const std::size_t pk = static_cast<std::size_t>(p);
+          R[6 + 2 * p] = row_at(kAlpha[p], lo[kBeta[p]]);
+          R[7 + 2 * p] = row_at(kBeta[p], lo[kAlpha[p]]);
+          C[1 + p] = we_[pk][ii];
+          C[4 + p] = ca_[pk][ii];
+          C[7 + p] = cb_[pk][ii];
+        }
+      }
+  });
+  auto work_at = [&](long j) { return j < 0 ? zw : work_of_[static_cast<std::size_t>(j)]; };
+  for_range(n, 2048, threaded, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) {
+      const int a = row_axis_[r];
+      const std::size_t i = row_loc_[r];
+      int32_t* W = &rwork_[4 * r];
+      float* C = &rcoef_[4 * r];
+      W[0] = work_of_[i];
+      W[1] = work_at(row_nbr_[3 * r]);
+      int sl = 0;
+      for (int bb = 0; bb < 3; ++bb) {
+        if (bb == a) continue;
+        const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
+        const std::vector<float>& coef = a < bb ? ca_[p] : cb_[p];
+        const long up = row_nbr_[3 * r + 1 + static_cast<std::size_t>(sl)];
+        W[2 + sl] = work_at(up);
+        C[sl] = coef[i];
+        C[2 + sl] = up >= 0 ? coef[static_cast<std::size_t>(up)] : 1.0f;
+        ++sl;
+      }
+    }
+  });
+}
+
+void ViscositySystem::dense_strains(const std::vector<double>& v, bool threaded) {
+  for_range(nwork_, 1024, threaded, [&](std::size_t w0, std::size_t w1) {
+    for (std::size_t w = w0; w < w1; ++w) {
+      const int32_t* R = &wrow_[12 * w];
+      const float* C = &wcoef_[10 * w];
+      double* T = &tw_[6 * w];
+      auto V = [&](int j) { return v[static_cast<std::size_t>(R[j])]; };
+      // strains(), term for term (V(j) is X at that face: v on unknowns, 0 elsewhere).
+      const double wc = C[0];
+      for (int a = 0; a < 3; ++a) T[a] = wc * (V(3 + a) - V(a));
+      for (int p = 0; p < 3; ++p) {
+        const double we = C[1 + p];
+        T[3 + p] = we == 0 ? 0.0 : we * (C[4 + p] * (V(kAlpha[p]) - V(6 + 2 * p)) + C[7 + p] * (V(kBeta[p]) - V(7 + 2 * p)));
+      }
+    }
+  });
+}
+
+double ViscositySystem::dense_gather_with_mass_dot(const std::vector<double>& x, std::vector<double>& y, bool threaded) {
+  const std::size_t n = unknowns();
+  y.resize(n);
+  const double* tw = tw_.data();
+  return det_sum(n, threaded, [&](std::size_t r) {
+    // gather_row(), term for term (the zero work cell stands for cells without stress).
+    const int a = row_axis_[r];
+    const int32_t* W = &rwork_[4 * r];
+    const float* C = &rcoef_[4 * r];
+    double v = tw[6 * static_cast<std::size_t>(W[1]) + static_cast<std::size_t>(a)] -
+               tw[6 * static_cast<std::size_t>(W[0]) + static_cast<std::size_t>(a)];
+    int sl = 0;
+    for (int bb = 0; bb < 3; ++bb) {
+      if (bb == a) continue;
+      const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
+      v += C[sl] * tw[6 * static_cast<std::size_t>(W[0]) + 3 + p];
+      v -= C[2 + sl] * tw[6 * static_cast<std::size_t>(W[2 + sl]) + 3 + p];
+      ++sl;
+    }
+    y[r] = v;
+    y[r] += mass_[r] * x[r];
+    return x[r] * y[r];
+  });
 }
 
 // A's block diagonal as 7-point stencils: row (a, i) couples to the a-faces at i -+ e_a
@@ -572,7 +697,8 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
   S.apply(S.x_, S.q_, true, threaded);
   S.r_.resize(n);
   S.z_.resize(n);
-  S.p_.resize(n);
+  S.p_.assign(n + 1, 0.0);  // p_[n] == 0: the dense product's "not an unknown"
+  const bool dense = opt.dense_product;
   res.stiffness = S.stiffness_;
   const bool mg = opt.preconditioner == ViscosityPreconditioner::kMultigrid ||
                   (opt.preconditioner == ViscosityPreconditioner::kAuto && S.stiffness_ >= opt.auto_stiffness);
@@ -607,12 +733,18 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
     for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
       for (std::size_t r = r0; r < r1; ++r) {
         S.p_[r] = S.z_[r];
-        S.X_[S.row_axis_[r]][S.row_loc_[r]] = S.p_[r];
+        if (!dense) S.X_[S.row_axis_[r]][S.row_loc_[r]] = S.p_[r];
       }
     });
     while (it < opt.max_iterations) {
-      S.strains(threaded);  // of p, scattered into X_ above
-      const double pAp = S.gather_with_mass_dot(S.p_, S.q_, threaded);
+      double pAp;
+      if (dense) {
+        S.dense_strains(S.p_, threaded);
+        pAp = S.dense_gather_with_mass_dot(S.p_, S.q_, threaded);
+      } else {
+        S.strains(threaded);  // of p, scattered into X_ above
+        pAp = S.gather_with_mass_dot(S.p_, S.q_, threaded);
+      }
       if (!(pAp > 0)) break;
       const double alpha = rz / pAp;
       ++it;
@@ -628,7 +760,7 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
       for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
         for (std::size_t r = r0; r < r1; ++r) {
           S.p_[r] = S.z_[r] + beta * S.p_[r];
-          S.X_[S.row_axis_[r]][S.row_loc_[r]] = S.p_[r];
+          if (!dense) S.X_[S.row_axis_[r]][S.row_loc_[r]] = S.p_[r];
         }
       });
     }

@@ -97,6 +97,11 @@ struct ViscosityOptions {
   // blocks next to the liquid. The result is bitwise the same; false runs every cell's
   // full path (the reference the tests compare with).
   bool skip_far_cells = true;
+  // The PCG iterations' matrix product on dense per-stressed-cell and per-row arrays
+  // (ViscositySystem's compact strain stencils) instead of scattering the direction into
+  // the block-compact grid X and reading neighbours there. The same operations in the same
+  // order, so bitwise the same; false runs the grid path (the reference the tests compare).
+  bool dense_product = true;
 };
 
 struct ViscosityResult {
@@ -147,6 +152,12 @@ class ViscositySystem {
   // y = K x + M x from the strains of x (gather, then the mass), returning x . y.
   double gather_with_mass_dot(const std::vector<double>& x, std::vector<double>& y, bool threaded);
   long loc(long global) const;                       // global cell -> compact index, or -1
+  // The dense product (ViscosityOptions::dense_product): strains of v (n + 1 values,
+  // v[n] == 0 stands for every face that is not an unknown) into tw_, then y = K v + M v
+  // returning v . y. Same arithmetic as strains() + gather_with_mass_dot() on X = v.
+  void build_dense(bool threaded);
+  void dense_strains(const std::vector<double>& v, bool threaded);
+  double dense_gather_with_mass_dot(const std::vector<double>& v, std::vector<double>& y, bool threaded);
 
   // Storage is compact: only the blocks within one block of the liquid (phi < h/2) hold
   // values ("relevant" blocks, slot k at k * 512); the rest of the topology has no stress.
@@ -163,6 +174,19 @@ class ViscositySystem {
   std::vector<uint16_t> work_cells_;        // per slot (at k * 512): local cells with a weight
   std::vector<uint32_t> work_count_;        // per slot: how many
   std::vector<int32_t> work_nbr_;           // per work cell (at 6 (k * 512 + t)): compact cell + e_a, then - e_a
+  // Dense product arrays. Per stressed ("work") cell w: 12 rows its strains read (the
+  // cell's own a-faces, its upper a-faces, then per pair the faces below it along the other
+  // axis; n: not an unknown), 10 coefficients (wc, we[3], ca[3], cb[3]) and 6 strains (Tc[3],
+  // Te[3]; one more zero cell at the end). Per row: the work cells of its own cell, the cell
+  // below and the two cells above along the other axes (nwork: no stress there), and the
+  // shear coefficients at its cell and at those two.
+  std::vector<int32_t> work_of_;            // compact cell -> work cell, or nwork
+  std::vector<int32_t> wrow_;
+  std::vector<float> wcoef_;
+  std::vector<double> tw_;
+  std::vector<int32_t> rwork_;
+  std::vector<float> rcoef_;
+  std::size_t nwork_ = 0;
   std::vector<uint8_t> row_axis_;
   std::vector<uint32_t> row_cell_, row_loc_;  // global and compact cell of each unknown
   std::vector<int32_t> row_nbr_;            // 3 per row (compact): cell - e_a, cell + e_b1, cell + e_b2

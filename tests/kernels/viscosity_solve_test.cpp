@@ -357,6 +357,48 @@ TEST(ViscositySolve, SkippingCellsClearOfTheLiquidIsBitwiseTheFullSetUp) {
   }
 }
 
+// The PCG's dense matrix product (ViscosityOptions::dense_product: per stressed cell and
+// per row stencils looked up once per build) is the grid path's product term for term:
+// against it, the same iterations, residual and velocities, bitwise, for both
+// preconditioners, on the case the skip test uses (a ball on a floor: Dirichlet faces,
+// wall edges with theta < 1, free-surface faces; and a sheet: cells without stress beside
+// unknown faces) with random velocities.
+TEST(ViscositySolve, DenseProductIsBitwiseTheGridProduct) {
+  auto run = [](bool dense, ViscosityPreconditioner pre, int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
+    SolidSet walls;
+    walls.walls = {true, Eigen::Vector3d(-1, -1, -0.31), Eigen::Vector3d(1, 1, 1)};
+    Grid g({-12, -12, -12}, {12, 12, 12}, 0.025,
+           [](const Eigen::Vector3d& x) {
+             const double sheet = std::abs(x.z() - 0.2) - 0.0275;
+             return std::min(ball(x, Eigen::Vector3d(0, 0, -0.1), 0.2), sheet);
+           },
+           &walls);
+    g.randomize_velocity(7);
+    for (auto& a : g.u_solid)
+      for (float& v : a) v = v == 0 ? 0.0f : 0.3f;  // a moving wall: Dirichlet terms in b
+    ViscositySystem s;
+    ViscosityOptions o;
+    o.preconditioner = pre;
+    o.dense_product = dense;
+    const ViscosityResult r =
+        solve_viscosity(g.topo, {g.h, 0.01, 1000.0, 5.0, {}}, g.phi, g.fraction, g.u_solid, g.u, o, s, threads > 1);
+    return std::make_pair(r, g.u);
+  };
+  for (ViscosityPreconditioner pre : {ViscosityPreconditioner::kJacobi, ViscosityPreconditioner::kMultigrid}) {
+    const auto a = run(true, pre, 2), b = run(false, pre, 2), c = run(true, pre, 1);
+    EXPECT_GT(a.first.unknowns, 1000u);
+    EXPECT_GT(a.first.iterations, 5);
+    EXPECT_EQ(a.first.iterations, b.first.iterations);
+    EXPECT_EQ(a.first.residual, b.first.residual);
+    EXPECT_EQ(a.first.iterations, c.first.iterations);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(a.second[static_cast<std::size_t>(k)], b.second[static_cast<std::size_t>(k)]);
+      EXPECT_EQ(a.second[static_cast<std::size_t>(k)], c.second[static_cast<std::size_t>(k)]);
+    }
+  }
+}
+
 // Bounded iterations (the solver property): a ball of liquid resting on a floor
 // with a random velocity field (every frequency present: the hardest right-hand side),
 // dt = 1/60 s, tolerance 1e-6, at mu from water to 50 Pa s and voxel 0.05 / 0.025 /
