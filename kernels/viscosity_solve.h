@@ -77,18 +77,21 @@ struct ViscosityParams {
 // with itself, plus its mass; the cross shear d u_a/d b d u_b/d a is left out). Inside the
 // liquid the two are spectrally equivalent (1/2 K_diag <= K <= 2 K_diag), so iterations
 // grow only through near-rigid free-surface modes: 10 at stiffness 0.1, 20 at 1, 30 at 10
-// (same test), ~100 at 1e5 (plates, where Jacobi needs thousands). A V-cycle and its set-up
-// cost ~3 Jacobi iterations, so kAuto takes multigrid from stiffness >= auto_stiffness
-// (where Jacobi needs ~2x its iterations) and Jacobi below, which is the cheaper solve over
-// the dam break's whole range (mu <= 5 Pa s, h >= 0.02 m: stiffness <= 0.42, <= 23
-// Jacobi iterations).
+// (same test), ~100 at 1e5 (plates, where Jacobi needs thousands). kAuto takes multigrid
+// from stiffness >= auto_stiffness and Jacobi below. With the dense matrix product a
+// V-cycle and its set-up cost more than 4 Jacobi iterations: on the paper cup mu 0.5
+// (voxel 2.97 mm, stiffness 1.13 in unsplit steps; pour bench, 650 steps, 2 threads, two
+// alternating pairs) Jacobi took 24 iterations and 6.4 / 8.0 ms per step against
+// multigrid's 12 iterations and 15.3 / 15.0 ms, so the switch sits at 2 (was 1), which
+// keeps Jacobi's iterations bounded (~ sqrt(stiffness)) and covers the dam break's whole
+// range (mu <= 5 Pa s, h >= 0.02 m: stiffness <= 0.42, <= 23 Jacobi iterations).
 enum class ViscosityPreconditioner { kAuto, kJacobi, kMultigrid };
 
 struct ViscosityOptions {
   double tolerance = 1e-6;     // relative residual |b - A x|_2 / |b|_2 (b = M u* + Dirichlet terms)
   int max_iterations = 500;
   ViscosityPreconditioner preconditioner = ViscosityPreconditioner::kAuto;
-  double auto_stiffness = 1.0;   // kAuto's switch, on 2 mu dt / (rho h^2) (see above)
+  double auto_stiffness = 2.0;   // kAuto's switch, on 2 mu dt / (rho h^2) (see above)
   double solid_threshold = 0.5;  // faces with open fraction below this are Dirichlet (solid)
   double theta_min = 0.1;      // floor of the wall distance fraction (bounds 1/theta)
   double min_mass = 1e-3;      // mass floor of unknown faces in air next to stressed liquid

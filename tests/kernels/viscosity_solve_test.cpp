@@ -403,7 +403,7 @@ TEST(ViscositySolve, DenseProductIsBitwiseTheGridProduct) {
 // with a random velocity field (every frequency present: the hardest right-hand side),
 // dt = 1/60 s, tolerance 1e-6, at mu from water to 50 Pa s and voxel 0.05 / 0.025 /
 // 0.0125 m, i.e. stiffness 2 mu dt / (rho h^2) from 1e-5 to 10. With the default
-// preconditioner (Jacobi below stiffness 1, multigrid on A's block diagonal above) the
+// preconditioner (Jacobi below stiffness 2, multigrid on A's block diagonal above) the
 // iteration count stays under a fixed bound: measured at most 30 (table printed; the
 // multigrid's count grows like stiffness^0.2 through near-rigid free-surface modes, the
 // cross shear it leaves out), bound 35. Control: Jacobi-PCG at the stiffest case needs
