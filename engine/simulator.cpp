@@ -263,9 +263,15 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
       S.valid[a].resize(S.u[a].size());
       S.u_old[a].resize(S.u[a].size());
     }
-    kernels::for_range(S.u[0].size(), 1 << 15, thr, [&S](std::size_t b, std::size_t e) {
-      for (std::size_t a = 0; a < 3; ++a)
-        for (std::size_t i = b; i < e; ++i) S.valid[a][i] = S.weight[a][i] > 0 ? 1 : 0;
+    // Raw pointers: a uint8_t store may alias anything, so through S.valid[a][i] the loop
+    // reloaded both vectors' data pointers per element and did not vectorize (dam break,
+    // 105k particles: ~0.4 ms per substep on 1 and on 2 threads; now 0.07-0.13 ms).
+    kernels::for_range(S.u[0].size(), 1 << 14, thr, [&S](std::size_t b, std::size_t e) {
+      for (std::size_t a = 0; a < 3; ++a) {
+        uint8_t* v = S.valid[a].data();
+        const float* w = S.weight[a].data();
+        for (std::size_t i = b; i < e; ++i) v[i] = w[i] > 0 ? 1 : 0;
+      }
     });
     kernels::extrapolate_velocity(S.topology, S.u, S.valid, 2, thr);
     kernels::for_range(S.u[0].size(), 1 << 15, thr, [&S](std::size_t b, std::size_t e) {
@@ -358,9 +364,16 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     count_escaped(S.position, m.domain, h, *graph_->stats, thr);
   });
 
+  // Edge order decides who starts what on 2 threads: the thread that ran topology takes the
+  // last successor, a thief the first, and the middle one goes to whoever is free first.
+  // P2G last: the longest node (and its tail of short passes) starts at once, while the
+  // other core runs solid fractions and then the level set. The other way round (level
+  // set last, P2G in the middle) P2G started only when solid fractions ended (dam break,
+  // 105k particles, two runs 7 minutes apart: the three nodes' phase took 9.7-11.5 ms on 2 threads
+  // against 15.6 of work on 1; P2G last, 8.1-9.3 ms).
   flow::make_edge(*topology, *fractions);
-  flow::make_edge(*topology, *p2g);
   flow::make_edge(*topology, *level_set);
+  flow::make_edge(*topology, *p2g);
   flow::make_edge(*fractions, *gravity);
   flow::make_edge(*p2g, *gravity);
   flow::make_edge(*level_set, *gravity);
