@@ -78,6 +78,8 @@ std::size_t ViscositySystem::memory_bytes() const {
        (mass_.capacity() + diag_.capacity() + x_.capacity() + r_.capacity() + z_.capacity() + p_.capacity() +
         q_.capacity() + b_.capacity()) * 8;
   for (std::size_t a = 0; a < 3; ++a) s += row_of_[a].capacity() * 4;
+  for (std::size_t a = 0; a < 3; ++a) s += prev_delta_[a].capacity() * 4;
+  s += prev_slot_of_.capacity() * sizeof(prev_slot_of_[0]);
   s += (work_of_.capacity() + wrow_.capacity() + wcoef_.capacity() + rwork_.capacity() + rcoef_.capacity()) * 4 +
        tw_.capacity() * 8;
   return s + mg_.memory_bytes();
@@ -683,15 +685,43 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
   S.build(topo, prm, phi, fraction, opt, threaded);
   const std::size_t n = S.unknowns();
   res.unknowns = n;
-  if (n == 0) return res;
-  // b = M u* - K g (g: the solid's velocity on Dirichlet faces); x0 = u*.
+  if (n == 0) {
+    S.prev_dt_ = 0;  // nothing to warm the next solve with
+    return res;
+  }
+  // b = M u* - K g (g: the solid's velocity on Dirichlet faces); x0 = u*, plus the last
+  // solve's viscous change where it has one (warm start).
   S.apply_dirichlet(u_solid, S.q_, threaded);
   S.b_.resize(n);
   S.x_.resize(n);
+  const std::size_t nr = S.rel_blocks_.size();
+  auto block_key = [&](std::size_t global_block) {
+    const Int3 o = topo.origin(global_block);
+    constexpr int64_t kOff = int64_t{1} << 20;  // block coordinates within +-2^20
+    return (static_cast<uint64_t>((o.x >> 3) + kOff) << 42) | (static_cast<uint64_t>((o.y >> 3) + kOff) << 21) |
+           static_cast<uint64_t>((o.z >> 3) + kOff);
+  };
+  std::vector<int32_t> prev_slot;
+  const bool warm = opt.warm_start && S.prev_dt_ > 0 && !S.prev_slot_of_.empty();
+  if (warm) {
+    prev_slot.assign(nr, -1);
+    for (std::size_t k = 0; k < nr; ++k) {
+      const uint64_t key = block_key(S.rel_blocks_[k]);
+      const auto it = std::lower_bound(S.prev_slot_of_.begin(), S.prev_slot_of_.end(), std::make_pair(key, int32_t{-1}));
+      if (it != S.prev_slot_of_.end() && it->first == key) prev_slot[k] = it->second;
+    }
+  }
+  const double warm_scale = warm ? prm.dt / S.prev_dt_ : 0.0;
   for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
     for (std::size_t r = r0; r < r1; ++r) {
-      S.x_[r] = u[S.row_axis_[r]][S.row_cell_[r]];
-      S.b_[r] = S.mass_[r] * S.x_[r] - S.q_[r];
+      const double us = u[S.row_axis_[r]][S.row_cell_[r]];
+      S.x_[r] = us;
+      S.b_[r] = S.mass_[r] * us - S.q_[r];
+      if (warm) {
+        const std::size_t i = S.row_loc_[r], k = i / kNc;
+        const int32_t ps = prev_slot[k];
+        if (ps >= 0) S.x_[r] += warm_scale * S.prev_delta_[S.row_axis_[r]][static_cast<std::size_t>(ps) * kNc + i % kNc];
+      }
     }
   });
   S.apply(S.x_, S.q_, true, threaded);
@@ -767,6 +797,18 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
   }
   res.iterations = it;
   res.residual = bnorm > 0 ? rnorm / bnorm : 0.0;
+  if (opt.warm_start) {  // this solve's viscous change, for the next one
+    for (std::size_t a = 0; a < 3; ++a) S.prev_delta_[a].assign(nr * kNc, 0.0f);
+    for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
+      for (std::size_t r = r0; r < r1; ++r)
+        S.prev_delta_[S.row_axis_[r]][S.row_loc_[r]] =
+            static_cast<float>(S.x_[r] - static_cast<double>(u[S.row_axis_[r]][S.row_cell_[r]]));
+    });
+    S.prev_slot_of_.resize(nr);
+    for (std::size_t k = 0; k < nr; ++k) S.prev_slot_of_[k] = {block_key(S.rel_blocks_[k]), static_cast<int32_t>(k)};
+    std::sort(S.prev_slot_of_.begin(), S.prev_slot_of_.end());
+    S.prev_dt_ = prm.dt;
+  }
   for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
     for (std::size_t r = r0; r < r1; ++r) u[S.row_axis_[r]][S.row_cell_[r]] = static_cast<float>(S.x_[r]);
   });

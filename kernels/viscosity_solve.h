@@ -46,6 +46,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "kernels/sparse_grid.h"
@@ -105,6 +106,14 @@ struct ViscosityOptions {
   // the block-compact grid X and reading neighbours there. The same operations in the same
   // order, so bitwise the same; false runs the grid path (the reference the tests compare).
   bool dense_product = true;
+  // Start PCG from u* plus the previous solve's viscous change (u** - u*, scaled by the
+  // ratio of the time steps) on the faces of blocks that both solves hold, instead of from
+  // u*: in a pour the viscous change of one substep is close to the next one's, so the
+  // start is nearer the solution and fewer iterations reach the same tolerance. The
+  // result differs from a cold start only within the tolerance. The engine sets it (one
+  // workspace per liquid, solved every substep); off by default so that a workspace used
+  // for unrelated systems (tests, benchmarks) starts cold.
+  bool warm_start = false;
 };
 
 struct ViscosityResult {
@@ -190,6 +199,11 @@ class ViscositySystem {
   std::vector<int32_t> rwork_;
   std::vector<float> rcoef_;
   std::size_t nwork_ = 0;
+  // Warm start (ViscosityOptions::warm_start): the last solve's u** - u* per compact face,
+  // its blocks (key of the block coordinate -> slot, sorted) and its dt.
+  std::array<std::vector<float>, 3> prev_delta_;
+  std::vector<std::pair<uint64_t, int32_t>> prev_slot_of_;
+  double prev_dt_ = 0;
   std::vector<uint8_t> row_axis_;
   std::vector<uint32_t> row_cell_, row_loc_;  // global and compact cell of each unknown
   std::vector<int32_t> row_nbr_;            // 3 per row (compact): cell - e_a, cell + e_b1, cell + e_b2

@@ -399,6 +399,50 @@ TEST(ViscositySolve, DenseProductIsBitwiseTheGridProduct) {
   }
 }
 
+// Warm start (ViscosityOptions::warm_start): the same substep solved twice on one
+// workspace (a ball on a floor, a smooth swirl, mu 5 Pa s, dt 0.01 s, Jacobi: stiffness
+// 0.16). The second starts from u* plus the first's viscous change, i.e. from the first's
+// solution (stored in float: 1e-7 relative), so it stops within one iteration where the
+// cold start needs several; a wrong block mapping or scale would start it elsewhere.
+// Both solutions agree to what the tolerance allows (relative residual 1e-6 on a system
+// at least as well conditioned as its mass: 1e-4 of the field's maximum). The gain in a
+// pour is smaller (the next substep's change is close, not equal): on the paper cup mu 0.5
+// the median viscosity iterations per step fell from 24 to 20 over 650 steps.
+TEST(ViscositySolve, WarmStartFromTheSameSubstepStopsAtOnce) {
+  SolidSet walls;
+  walls.walls = {true, Eigen::Vector3d(-1, -1, -0.31), Eigen::Vector3d(1, 1, 1)};
+  Grid g({-10, -10, -10}, {10, 10, 10}, 0.025,
+         [](const Eigen::Vector3d& x) { return ball(x, Eigen::Vector3d(0, 0, -0.1), 0.2); }, &walls);
+  for (std::size_t c = 0; c < g.u[0].size(); ++c) {  // a smooth swirl about z with shear in z
+    const Eigen::Vector3d x = g.centre(c);
+    g.u[0][c] = static_cast<float>(-x.y() * 5 + std::sin(10 * x.z()));
+    g.u[1][c] = static_cast<float>(x.x() * 5);
+    g.u[2][c] = static_cast<float>(std::cos(8 * x.x()) * 0.5);
+  }
+  ViscosityOptions o;
+  o.preconditioner = ViscosityPreconditioner::kJacobi;
+  o.warm_start = true;
+  ViscositySystem ws;
+  const ViscosityParams prm{g.h, 0.01, 1000.0, 5.0, {}};
+  FaceArrays u_cold = g.u, u_warm = g.u;
+  const ViscosityResult rc = solve_viscosity(g.topo, prm, g.phi, g.fraction, g.u_solid, u_cold, o, ws);
+  const ViscosityResult rw = solve_viscosity(g.topo, prm, g.phi, g.fraction, g.u_solid, u_warm, o, ws);
+  std::printf("cold %d iterations (residual %.2g), warm %d (%.2g)\n", rc.iterations, rc.residual, rw.iterations,
+              rw.residual);
+  EXPECT_GE(rc.iterations, 4);
+  EXPECT_LE(rw.iterations, 1);
+  EXPECT_LE(rw.residual, o.tolerance);
+  double umax = 0, dmax = 0;
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t i = 0; i < u_cold[static_cast<std::size_t>(a)].size(); ++i) {
+      umax = std::max(umax, std::abs(static_cast<double>(u_cold[static_cast<std::size_t>(a)][i])));
+      dmax = std::max(dmax, std::abs(static_cast<double>(u_warm[static_cast<std::size_t>(a)][i]) -
+                                     u_cold[static_cast<std::size_t>(a)][i]));
+    }
+  EXPECT_GT(umax, 0.5);
+  EXPECT_LE(dmax, 1e-4 * umax);
+}
+
 // Bounded iterations (the solver property): a ball of liquid resting on a floor
 // with a random velocity field (every frequency present: the hardest right-hand side),
 // dt = 1/60 s, tolerance 1e-6, at mu from water to 50 Pa s and voxel 0.05 / 0.025 /
