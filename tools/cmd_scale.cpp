@@ -302,7 +302,9 @@ int run_scale(const ScaleOptions& o) {
       ms.push_back(pts[k].ms);
       rss.push_back(pts[k].rss / pts[k].particles);
       st.push_back(pts[k].state_bpp);
-      if (threads[ti] == 2 && pts[k].particles >= 1e5 && std::isfinite(pts[k].efficiency))
+      // The point asked for 10^5 counts as 10^5 although the seeding's discretisation gives
+      // the dam break 99,817 particles there (a filter on the seeded count dropped it).
+      if (threads[ti] == 2 && pts[k].target >= 1e5 * (1 - 1e-9) && std::isfinite(pts[k].efficiency))
         worst_eff = std::min(worst_eff, pts[k].efficiency);
     }
     const std::string label = std::to_string(threads[ti]) + (threads[ti] == 1 ? " thread" : " threads");
