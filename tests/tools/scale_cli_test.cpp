@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "run_decant.h"
@@ -34,6 +35,33 @@ TEST(ScaleCli, SmallestStudyWritesCsvPlotsAndSummary) {
   EXPECT_FALSE(std::getline(csv, extra) && !extra.empty()) << "one point, one row";
   EXPECT_GT(std::filesystem::file_size(dir / "scale_time.png"), 1000u);
   EXPECT_GT(std::filesystem::file_size(dir / "scale_memory.png"), 1000u);
+  std::filesystem::remove_all(dir);
+}
+
+// The efficiency check covers the point that asked for 10^5 particles although the dam
+// break seeds 99,817 there (it once filtered on the seeded count and left that point out,
+// reporting "met" from the larger points only). 1e5 particles, 1 and 2 threads, 2 steps:
+// ~3 s. Exact equality: the summary copies the point's own figure.
+TEST(ScaleCli, EfficiencyCheckIncludesThePointAskedForAtTenToTheFive) {
+  const auto dir = std::filesystem::temp_directory_path() / ("decant_scale_1e5_" + std::to_string(::getpid()));
+  const DecantRun r = run_decant("--quiet scale --min-particles 1e5 --max-particles 1e5 --points 1 --steps 2 "
+                                 "--repeats 1 --threads-list 1 2 --out " + dir.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto brace = r.out.find('{');
+  ASSERT_NE(brace, std::string::npos) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(r.out.substr(brace));
+  double two = -1, seeded = 0;
+  for (const auto& p : j.at("points"))
+    if (p.at("threads").get<int>() == 2) {
+      two = p.at("parallel_efficiency").get<double>();
+      seeded = p.at("particles").get<double>();
+    }
+  // The seeded count (99,817 today) may differ from 10^5 either way; the check must not care.
+  EXPECT_GT(seeded, 0.9e5);
+  ASSERT_GT(two, 0) << r.out;
+  ASSERT_TRUE(j.contains("efficiency_2_threads_min_at_1e5_up")) << r.out;
+  EXPECT_EQ(j.at("efficiency_2_threads_min_at_1e5_up").get<double>(), two);
+  EXPECT_EQ(j.at("efficiency_target_met").get<bool>(), two >= 0.85);
   std::filesystem::remove_all(dir);
 }
 
