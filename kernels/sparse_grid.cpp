@@ -17,12 +17,6 @@
 namespace decant::kernels {
 namespace {
 
-uint64_t pack(Int3 b) {
-  constexpr uint64_t m = (1u << 21) - 1;
-  return ((static_cast<uint64_t>(b.x) & m) << 42) | ((static_cast<uint64_t>(b.y) & m) << 21) |
-         (static_cast<uint64_t>(b.z) & m);
-}
-
 using Mask = std::array<uint64_t, 8>;  // one block's voxels: word = x, bit = y * 8 + z
 
 // OpenVDB's leaf order for a MaskTree (Tree4<.., 5, 4, 3>), the order getNodes() returns:
@@ -151,7 +145,7 @@ void SparseTopology::rebuild(std::span<const Int3> cells, int dilation, bool thr
       for (std::size_t i = c * kChunk; i < e; ++i) {
         const Int3& v = cells[i];
         const Int3 bc{block_of(v.x), block_of(v.y), block_of(v.z)};
-        const uint64_t key = pack(bc);
+        const uint64_t key = pack_block(bc);
         if (key != last) {
           const int32_t k = p.index.insert(key, static_cast<int32_t>(p.blocks.size()));
           if (static_cast<std::size_t>(k) == p.blocks.size()) {
@@ -176,17 +170,17 @@ void SparseTopology::rebuild(std::span<const Int3> cells, int dilation, bool thr
           for (int dz = -1; dz <= 1; ++dz) {
             if (dilation == 0 && (dx != 0 || dy != 0 || dz != 0)) continue;
             const Int3 nb{b.x + dx, b.y + dy, b.z + dz};
-            if (cand_index.insert(pack(nb), static_cast<int32_t>(cand.size())) == static_cast<int32_t>(cand.size()))
+            if (cand_index.insert(pack_block(nb), static_cast<int32_t>(cand.size())) == static_cast<int32_t>(cand.size()))
               cand.push_back(nb);
           }
   std::sort(cand.begin(), cand.end(), tree_less);
   const std::size_t nc = cand.size();
   cand_index.clear(nc);
-  for (std::size_t k = 0; k < nc; ++k) cand_index.insert(pack(cand[k]), static_cast<int32_t>(k));
+  for (std::size_t k = 0; k < nc; ++k) cand_index.insert(pack_block(cand[k]), static_cast<int32_t>(k));
   std::vector<Mask> a(nc, Mask{}), b(nc);
   for (const Part& p : parts)
     for (std::size_t k = 0; k < p.blocks.size(); ++k) {
-      Mask& dst = a[static_cast<std::size_t>(cand_index.find(pack(p.blocks[k])))];
+      Mask& dst = a[static_cast<std::size_t>(cand_index.find(pack_block(p.blocks[k])))];
       for (std::size_t w = 0; w < 8; ++w) dst[w] |= p.masks[k][w];
     }
   // 3. The three 1-D dilations, each over every candidate (reading the previous pass).
@@ -198,7 +192,7 @@ void SparseTopology::rebuild(std::span<const Int3> cells, int dilation, bool thr
           for (int s = 0; s < 2; ++s) {
             Int3 nb = cand[k];
             (axis == 0 ? nb.x : axis == 1 ? nb.y : nb.z) += s ? 1 : -1;
-            side[k][static_cast<std::size_t>(2 * axis + s)] = cand_index.find(pack(nb));
+            side[k][static_cast<std::size_t>(2 * axis + s)] = cand_index.find(pack_block(nb));
           }
     });
     for (int axis : {2, 1, 0}) {
@@ -266,7 +260,7 @@ void SparseTopology::finish_blocks(bool threaded) {
   BlockHash& index = impl_->index;
   index.clear(n);
   for (std::size_t b = 0; b < n; ++b)
-    index.insert(pack({origins_[b].x >> 3, origins_[b].y >> 3, origins_[b].z >> 3}), static_cast<int32_t>(b));
+    index.insert(pack_block({origins_[b].x >> 3, origins_[b].y >> 3, origins_[b].z >> 3}), static_cast<int32_t>(b));
   neighbours_.resize(n * 27);
   for_range(n, 16, threaded, [&](std::size_t b0, std::size_t b1) {
     for (std::size_t b = b0; b < b1; ++b) {
@@ -275,12 +269,12 @@ void SparseTopology::finish_blocks(bool threaded) {
       for (int dx = -1; dx <= 1; ++dx)
         for (int dy = -1; dy <= 1; ++dy)
           for (int dz = -1; dz <= 1; ++dz, ++k)
-            neighbours_[b * 27 + static_cast<std::size_t>(k)] = index.find(pack({bc.x + dx, bc.y + dy, bc.z + dz}));
+            neighbours_[b * 27 + static_cast<std::size_t>(k)] = index.find(pack_block({bc.x + dx, bc.y + dy, bc.z + dz}));
     }
   });
 }
 
-int SparseTopology::find_block(Int3 bc) const { return impl_->index.find(pack(bc)); }
+int SparseTopology::find_block(Int3 bc) const { return impl_->index.find(pack_block(bc)); }
 
 long SparseTopology::cell_index(Int3 c, int hint) const {
   const Int3 bc{block_of(c.x), block_of(c.y), block_of(c.z)};

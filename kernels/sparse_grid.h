@@ -42,6 +42,14 @@ inline constexpr Int3 local_coord(int l) { return {(l >> 6) & 7, (l >> 3) & 7, l
 // Block coordinate of a cell coordinate (floor division by 8, also for negatives).
 inline constexpr int block_of(int c) { return c >> kBlockLog2; }
 
+// Block coordinates packed into one key (21 bits per axis, two's complement: unique within
+// +-2^20 blocks): BlockHash's keys, and any other table of blocks across topologies.
+inline constexpr uint64_t pack_block(Int3 b) {
+  constexpr uint64_t m = (1u << 21) - 1;
+  return ((static_cast<uint64_t>(b.x) & m) << 42) | ((static_cast<uint64_t>(b.y) & m) << 21) |
+         (static_cast<uint64_t>(b.z) & m);
+}
+
 // Packed block coordinates -> block index, open addressing with linear probing.
 class BlockHash {
  public:

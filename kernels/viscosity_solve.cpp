@@ -695,11 +695,9 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
   S.b_.resize(n);
   S.x_.resize(n);
   const std::size_t nr = S.rel_blocks_.size();
-  auto block_key = [&](std::size_t global_block) {
+  auto block_key = [&](std::size_t global_block) {  // the same block in the last solve's topology
     const Int3 o = topo.origin(global_block);
-    constexpr int64_t kOff = int64_t{1} << 20;  // block coordinates within +-2^20
-    return (static_cast<uint64_t>((o.x >> 3) + kOff) << 42) | (static_cast<uint64_t>((o.y >> 3) + kOff) << 21) |
-           static_cast<uint64_t>((o.z >> 3) + kOff);
+    return pack_block({block_of(o.x), block_of(o.y), block_of(o.z)});
   };
   std::vector<int32_t> prev_slot;
   const bool warm = opt.warm_start && S.prev_dt_ > 0 && !S.prev_slot_of_.empty();
