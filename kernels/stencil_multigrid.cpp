@@ -8,6 +8,7 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <bit>
 
 #include "kernels/error.h"
 
@@ -97,7 +98,8 @@ std::size_t StencilMultigrid::memory_bytes() const {
          (l.nbr.capacity() + l.red.capacity() + l.black.capacity() + l.parent.capacity() + l.child_start.capacity() +
           l.children.capacity()) * 4 +
          l.coord.capacity() * sizeof(Int3) + l.group.capacity();
-  return s;
+  return s + block_index_.memory_bytes() + block_mask_.capacity() * 8 +
+         (word_start_.capacity() + cursor_.capacity() + row_block_.capacity()) * 4 + row_local_.capacity() * 2;
 }
 
 void StencilMultigrid::build(bool threaded) {
@@ -111,7 +113,83 @@ void StencilMultigrid::build(bool threaded) {
 }
 
 // Level fine + 1 from 2x2x2 aggregates of level `fine`. False if not worth it.
+//
+// Coarse rows are numbered by coarse block (8^3 coarse cells of one group, in the order the
+// fine rows first reach them) then by local index in the block, not in sorted key order as
+// coarsen_sorted() numbers them: the V-cycle is the same, bitwise. Its values do not depend
+// on the coarse rows' order (red-black sweeps read only the other colour; restriction,
+// correction and the Galerkin sums are per aggregate) except through the order in which an
+// aggregate's children are summed, which is increasing fine row order in both: at the fine
+// level the same rows; at coarser levels the 8 children of an aggregate lie in one block of
+// their level (2X and 2X + 1 share X >> 2), where local index order is (x, y, z) order,
+// the sorted keys' order. Test StencilMultigrid.CoarseningEqualsTheSortedOne. Measured on
+// the dam break's pressure (16.7k fine rows, 2 threads): the sort and its key array were
+// 0.6 of the build's 1.07 ms per call.
 bool StencilMultigrid::coarsen(std::size_t fine, bool threaded) {
+  if (opt_.sort_coarsening) return coarsen_sorted(fine, threaded);
+  const std::size_t nf = levels_[fine].n;
+  row_block_.resize(nf);
+  row_local_.resize(nf);
+  block_index_.clear(64);
+  block_mask_.clear();
+  std::size_t nblocks = 0;
+  {
+    // One serial pass (the block order must not depend on the thread count); rows of one
+    // fine block map to one coarse block, so the hash is consulted once per run.
+    const Level& F = levels_[fine];
+    uint64_t last = BlockHash::kEmpty;
+    int32_t cur = -1;
+    uint64_t* mask = nullptr;
+    for (std::size_t i = 0; i < nf; ++i) {
+      const Int3 c = F.coord[i];
+      const Int3 cc{c.x >> 1, c.y >> 1, c.z >> 1};
+      const uint64_t key = pack(F.group[i], {cc.x >> kBlockLog2, cc.y >> kBlockLog2, cc.z >> kBlockLog2});
+      if (key != last) {
+        cur = block_index_.insert(key, static_cast<int32_t>(nblocks));
+        if (static_cast<std::size_t>(cur) == nblocks) block_mask_.resize(8 * ++nblocks, 0);
+        mask = &block_mask_[8 * static_cast<std::size_t>(cur)];
+        last = key;
+      }
+      const int l = local_index(cc.x, cc.y, cc.z);
+      row_block_[i] = cur;
+      row_local_[i] = static_cast<uint16_t>(l);
+      mask[l >> 6] |= uint64_t{1} << (l & 63);
+    }
+  }
+  word_start_.resize(8 * nblocks);
+  std::size_t nu = 0;
+  for (std::size_t w = 0; w < 8 * nblocks; ++w) {
+    word_start_[w] = static_cast<int32_t>(nu);
+    nu += static_cast<std::size_t>(std::popcount(block_mask_[w]));
+  }
+  if (nu < opt_.min_coarse_rows || static_cast<double>(nu) > opt_.min_reduction * static_cast<double>(nf))
+    return false;
+  if (levels_.size() <= fine + 1) levels_.emplace_back();
+  Level& F = levels_[fine];  // emplace_back may have moved it
+  Level& C = levels_[fine + 1];
+  C.n = nu;
+  F.parent.resize(nf);
+  for_range(nf, 4096, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t i = a; i < b; ++i) {
+      const std::size_t w = 8 * static_cast<std::size_t>(row_block_[i]) + (row_local_[i] >> 6);
+      const uint64_t below = (uint64_t{1} << (row_local_[i] & 63)) - 1;
+      F.parent[i] = word_start_[w] + std::popcount(block_mask_[w] & below);
+    }
+  });
+  // Children: a counting sort by parent, stable (increasing fine row within an aggregate).
+  C.child_start.assign(C.n + 1, 0);
+  for (std::size_t i = 0; i < nf; ++i) ++C.child_start[static_cast<std::size_t>(F.parent[i]) + 1];
+  for (std::size_t I = 0; I < C.n; ++I) C.child_start[I + 1] += C.child_start[I];
+  cursor_.assign(C.child_start.begin(), C.child_start.end() - 1);
+  C.children.resize(nf);
+  for (std::size_t i = 0; i < nf; ++i)
+    C.children[static_cast<std::size_t>(cursor_[static_cast<std::size_t>(F.parent[i])]++)] = static_cast<int32_t>(i);
+  coarse_matrix(fine, threaded);
+  return true;
+}
+
+// The reference coarsening (Options::sort_coarsening): the aggregates from sorted keys.
+bool StencilMultigrid::coarsen_sorted(std::size_t fine, bool threaded) {
   // The aggregates: (key, row) pairs sorted by key then row. The k-th distinct key is
   // coarse row k (sorted key order, as before) and its rows, in increasing order, are its
   // children: the parents and children lists of sorting the distinct keys, binary-searching
@@ -153,6 +231,15 @@ bool StencilMultigrid::coarsen(std::size_t fine, bool threaded) {
     }
     C.child_start[C.n] = static_cast<int32_t>(nf);
   }
+  coarse_matrix(fine, threaded);
+  return true;
+}
+
+// Level fine + 1's matrix (the Galerkin product P^T A P of the piecewise-constant
+// prolongation), coordinates and groups, from F.parent and C.child_start / C.children.
+void StencilMultigrid::coarse_matrix(std::size_t fine, bool threaded) {
+  Level& F = levels_[fine];
+  Level& C = levels_[fine + 1];
   C.diag.assign(C.n, 0.0f);
   C.off.assign(6 * C.n, 0.0f);
   C.nbr.assign(6 * C.n, -1);
@@ -190,7 +277,6 @@ bool StencilMultigrid::coarsen(std::size_t fine, bool threaded) {
     }
   });
   finish_level(C);
-  return true;
 }
 
 void StencilMultigrid::cycle(std::size_t l, PhaseTeam& team) {

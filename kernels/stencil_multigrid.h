@@ -75,6 +75,9 @@ class StencilMultigrid {
     // 4.30 s for 16384 / 4096 / 1024, six runs each, load 5-10) and the result is the same
     // (red-black sweeps read only the other colour).
     std::size_t serial_below = 2048;
+    // Aggregates found by sorting (group, coarse coordinate) keys: the original coarsening,
+    // kept as the reference the tests compare the default with (the same V-cycle, bitwise).
+    bool sort_coarsening = false;
   };
 
   StencilMultigrid() = default;
@@ -100,11 +103,22 @@ class StencilMultigrid {
 
  private:
   bool coarsen(std::size_t fine, bool threaded);
+  bool coarsen_sorted(std::size_t fine, bool threaded);
+  void coarse_matrix(std::size_t fine, bool threaded);
   void cycle(std::size_t l, PhaseTeam& team);
 
   Options opt_;
   std::vector<Level> levels_;
   std::size_t nlev_ = 0;
+  // coarsen()'s scratch, kept so that a build allocates nothing once grown: the coarse
+  // blocks (8^3 coarse cells, keyed by group and block coordinate), their occupancy masks
+  // (8 words each), each mask word's first coarse row, and each fine row's coarse block
+  // and local index.
+  BlockHash block_index_;
+  std::vector<uint64_t> block_mask_;
+  std::vector<int32_t> word_start_, cursor_;
+  std::vector<int32_t> row_block_;
+  std::vector<uint16_t> row_local_;
 };
 
 }  // namespace decant::kernels

@@ -7,6 +7,7 @@ decant_add_test_executable(decant_kernels_tests
     pressure_test.cpp
     rigid_test.cpp
     solids_test.cpp
+    stencil_multigrid_test.cpp
     sparse_grid_test.cpp
     transfer_test.cpp
     viscosity_solve_test.cpp
