@@ -81,7 +81,7 @@ std::size_t ViscositySystem::memory_bytes() const {
   for (std::size_t a = 0; a < 3; ++a) s += prev_delta_[a].capacity() * 4;
   s += prev_slot_of_.capacity() * sizeof(prev_slot_of_[0]);
   s += (work_of_.capacity() + wrow_.capacity() + wcoef_.capacity() + rwork_.capacity() + rcoef_.capacity()) * 4 +
-       tw_.capacity() * 8;
+       tw_.capacity() * 8 + wdmask_.capacity() * 2 + wstart_.capacity() * sizeof(std::size_t);
   return s + mg_.memory_bytes();
 }
 
@@ -150,11 +150,9 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
     we_[a].resize(ncr);
     ca_[a].resize(ncr);
     cb_[a].resize(ncr);
-    X_[a].assign(ncr, 0.0);
     row_of_[a].assign(ncr, -1);
-    Tc_[a].assign(ncr, 0.0);  // zero once: strains() writes only the working cells
-    Te_[a].assign(ncr, 0.0);
   }
+  grid_ready_ = false;  // X_, Tc_, Te_: only the grid path reads them (ensure_grid)
   work_cells_.resize(ncr);
   work_nbr_.resize(6 * ncr);
   work_count_.assign(nr, 0);
@@ -176,11 +174,18 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       }
     }
   });
+  // Cells at least this far from the liquid (phi_eff) carry no liquid fraction, nor do
+  // the faces and edges whose cells all are (skip_far_cells).
+  const float far = static_cast<float>(0.5 * h * (1 + 1e-5));
+  // Per slot: every cell at least `far` from the liquid (most relevant blocks of a pour:
+  // the one-block margin around the liquid's blocks).
+  std::vector<uint8_t> far_blk(nr, 0);
   // 2. The liquid level set extended one cell into the solid: a solid cell takes the
   // smallest phi of its non-solid face neighbours (so wall edges count as liquid).
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
       const std::size_t b = rel_blocks_[k];
+      bool all_far = true;
       for (int l = 0; l < kBlockVoxels; ++l) {
         const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
         float v = phi[c];
@@ -193,21 +198,48 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
             }
         }
         phi_eff_[i] = v;
+        all_far = all_far && v >= far;
       }
+      far_blk[k] = all_far ? 1 : 0;
     }
   });
   auto pe = [&](long i) { return i >= 0 ? static_cast<double>(phi_eff_[static_cast<std::size_t>(i)]) : h; };
-  // Cells at least this far from the liquid (phi_eff) carry no liquid fraction, nor do
-  // the faces and edges whose cells all are (skip_far_cells).
-  const float far = static_cast<float>(0.5 * h * (1 + 1e-5));
+  // A slot whose neighbour at slot_nbr_ index d is absent or a far block.
+  auto far_at = [&](std::size_t k, int d) {
+    const int32_t sn = slot_nbr_[k * 27 + static_cast<std::size_t>(d)];
+    return sn < 0 || far_blk[static_cast<std::size_t>(sn)] != 0;
+  };
   // 3. Stress weights of cells and edges, wall distance fractions, work slots.
   std::vector<uint8_t> work(nr, 0);
   // Per cell: clear of the liquid and without stress (phi_eff >= far, wc = we = 0): a
   // face can be an unknown only beside such a cell's opposite (step 4).
   std::vector<uint8_t> clear(ncr, 0);
+  // Per slot: every cell clear (no unknown face in the slot unless a face neighbour has
+  // a cell that is not, step 4).
+  std::vector<uint8_t> all_clear(nr, 0);
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
       const std::size_t b = rel_blocks_[k];
+      // A far block whose lower neighbours (the other three cells of its edges: -x, -y,
+      // -z, -x-y, -x-z, -y-z at slot_nbr_ 4, 10, 12, 1, 3, 9) are far too has no liquid
+      // fraction and no stress in any cell or edge: the values the per-cell path below
+      // writes there (wc = 2 k mu 0 = 0 for mu >= 0, we = 0, 1/theta = 1), at memset speed.
+      // Cup pour, 2 threads: the set-up's step 3 took 1.8 ms of a 10.3 ms solve.
+      if (opt.skip_far_cells && far_blk[k] && far_at(k, 4) && far_at(k, 10) && far_at(k, 12) && far_at(k, 1) &&
+          far_at(k, 3) && far_at(k, 9)) {
+        const auto o = static_cast<std::ptrdiff_t>(k * kNc), e = o + static_cast<std::ptrdiff_t>(kNc);
+        std::fill(wc_.begin() + o, wc_.begin() + e, 0.0f);
+        for (std::size_t pk = 0; pk < 3; ++pk) {
+          std::fill(we_[pk].begin() + o, we_[pk].begin() + e, 0.0f);
+          std::fill(ca_[pk].begin() + o, ca_[pk].begin() + e, 1.0f);
+          std::fill(cb_[pk].begin() + o, cb_[pk].begin() + e, 1.0f);
+        }
+        std::fill(clear.begin() + o, clear.begin() + e, uint8_t{1});
+        work[k] = 0;
+        work_count_[k] = 0;
+        all_clear[k] = 1;
+        continue;
+      }
       bool any = false;
       for (int l = 0; l < kBlockVoxels; ++l) {
         const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
@@ -226,14 +258,22 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           // 0 below, exactly: the margin keeps the rounded mean above h/2): within the
           // block that is four loads, not three neighbour lookups (most cells of the
           // relevant blocks are air).
-          if (opt.skip_far_cells && lcs[al] > 0 && lcs[be] > 0) {
-            const std::size_t sa = kStride[al], sb = kStride[be];
-            if (phi_eff_[i] >= far && phi_eff_[i - sa] >= far && phi_eff_[i - sb] >= far && phi_eff_[i - sa - sb] >= far)
-              continue;
-          }
           int da[3] = {0, 0, 0}, db[3] = {0, 0, 0};
           da[al] = -1;
           db[be] = -1;
+          if (opt.skip_far_cells) {
+            if (lcs[al] > 0 && lcs[be] > 0) {
+              const std::size_t sa = kStride[al], sb = kStride[be];
+              if (phi_eff_[i] >= far && phi_eff_[i - sa] >= far && phi_eff_[i - sb] >= far && phi_eff_[i - sa - sb] >= far)
+                continue;
+            } else if (phi_eff_[i] >= far) {  // on the block's lower faces: the same test through slot_nbr_
+              // (pe of a cell outside the relevant blocks is h >= far, as the path below takes it)
+              const long jA = offset_slot(slot_nbr_, k, lc, da[0], da[1], da[2]);
+              const long jB = offset_slot(slot_nbr_, k, lc, db[0], db[1], db[2]);
+              const long jAB = offset_slot(slot_nbr_, k, lc, da[0] + db[0], da[1] + db[1], da[2] + db[2]);
+              if (pe(jA) >= far && pe(jB) >= far && pe(jAB) >= far) continue;
+            }
+          }
           const long gA = offset_cell(topo, b, lc, da[0], da[1], da[2]);                          // c - e_alpha
           const long gB = offset_cell(topo, b, lc, db[0], db[1], db[2]);                          // c - e_beta
           const long gAB = offset_cell(topo, b, lc, da[0] + db[0], da[1] + db[1], da[2] + db[2]);  // both
@@ -270,10 +310,12 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       // the liquid is mostly air, and strains() runs every PCG iteration (bottle pour at
       // 27k particles: ~4k liquid cells among ~50k cells of the relevant blocks).
       uint32_t nw = 0;
+      bool every_clear = true;
       for (int l = 0; l < kBlockVoxels; ++l) {
         const std::size_t i = k * kNc + static_cast<std::size_t>(l);
         const bool stressed = wc_[i] > 0 || we_[0][i] > 0 || we_[1][i] > 0 || we_[2][i] > 0;
         clear[i] = !stressed && phi_eff_[i] >= far ? 1 : 0;
+        every_clear = every_clear && clear[i];
         if (!stressed) continue;
         // The strains' neighbours, looked up once here instead of in every PCG iteration.
         const Int3 lc = local_coord(l);
@@ -285,6 +327,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
         work_cells_[k * kNc + nw++] = static_cast<uint16_t>(l);
       }
       work_count_[k] = nw;
+      all_clear[k] = every_clear ? 1 : 0;
     }
   });
   work_slots_.clear();
@@ -296,6 +339,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
     std::vector<double> wsum(nr, 0.0), wcount(nr, 0.0);
     for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
       for (std::size_t k = k0; k < k1; ++k) {
+        if (far_blk[k]) continue;  // no cell at phi_eff <= -h/2
         const std::size_t b = rel_blocks_[k];
         for (int l = 0; l < kBlockVoxels; ++l) {
           const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
@@ -323,6 +367,17 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
       uint32_t n = 0;
+      // The per-cell test below at block scale: a face of this slot reads cells of the
+      // slot and of its face neighbours only (i - e_a, i + e_b).
+      auto clear_at = [&](int d) {
+        const int32_t sn = slot_nbr_[k * 27 + static_cast<std::size_t>(d)];
+        return sn < 0 || all_clear[static_cast<std::size_t>(sn)] != 0;
+      };
+      if (opt.skip_far_cells && all_clear[k] && clear_at(4) && clear_at(22) && clear_at(10) && clear_at(16) &&
+          clear_at(12) && clear_at(14)) {
+        count[k + 1] = 0;
+        continue;
+      }
       for (int l = 0; l < kBlockVoxels; ++l) {
         const std::size_t i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
@@ -365,6 +420,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
     for (std::size_t k = k0; k < k1; ++k) {
       const std::size_t b = rel_blocks_[k];
       std::size_t r = count[k];
+      if (r == count[k + 1]) continue;  // no unknown in this slot
       for (int l = 0; l < kBlockVoxels; ++l) {
         const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
@@ -411,7 +467,8 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
 // dense one's).
 void ViscositySystem::build_dense(bool threaded) {
   const std::size_t nr = rel_blocks_.size(), ncr = nr * kNc, n = unknowns();
-  std::vector<std::size_t> wstart(nr + 1, 0);
+  std::vector<std::size_t>& wstart = wstart_;
+  wstart.assign(nr + 1, 0);
   for (std::size_t k = 0; k < nr; ++k) wstart[k + 1] = wstart[k] + work_count_[k];
   nwork_ = wstart[nr];
   const int32_t zw = static_cast<int32_t>(nwork_), zr = static_cast<int32_t>(n);
@@ -421,6 +478,7 @@ void ViscositySystem::build_dense(bool threaded) {
   tw_.assign(6 * (nwork_ + 1), 0.0);
   rwork_.resize(4 * n);
   rcoef_.resize(4 * n);
+  wdmask_.resize(nwork_);
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
       std::fill(work_of_.begin() + static_cast<std::ptrdiff_t>(k * kNc),
@@ -444,19 +502,29 @@ void ViscositySystem::build_dense(bool threaded) {
         int32_t* R = &wrow_[12 * w];
         float* C = &wcoef_[10 * w];
         const std::size_t ii = static_cast<std::size_t>(i);
+        uint16_t mask = 0;
+        auto dir = [&](int s, int a, int32_t j) {  // face (a, j) is Dirichlet: bit s
+          if (j >= 0 && kind_[static_cast<std::size_t>(a)][static_cast<std::size_t>(j)] == 1)
+            mask = static_cast<uint16_t>(mask | (1u << s));
+        };
         for (int a = 0; a < 3; ++a) {
           R[a] = row_at(a, i);
           R[3 + a] = row_at(a, up[a]);
+          dir(a, a, i);
+          dir(3 + a, a, up[a]);
         }
         C[0] = wc_[ii];
         for (int p = 0; p < 3; ++p) {
           const std::size_t pk = static_cast<std::size_t>(p);
           R[6 + 2 * p] = row_at(kAlpha[p], lo[kBeta[p]]);
           R[7 + 2 * p] = row_at(kBeta[p], lo[kAlpha[p]]);
+          dir(6 + 2 * p, kAlpha[p], lo[kBeta[p]]);
+          dir(7 + 2 * p, kBeta[p], lo[kAlpha[p]]);
           C[1 + p] = we_[pk][ii];
           C[4 + p] = ca_[pk][ii];
           C[7 + p] = cb_[pk][ii];
         }
+        wdmask_[w] = mask;
       }
   });
   auto work_at = [&](long j) { return j < 0 ? zw : work_of_[static_cast<std::size_t>(j)]; };
@@ -501,26 +569,82 @@ void ViscositySystem::dense_strains(const std::vector<double>& v, bool threaded)
   });
 }
 
+void ViscositySystem::dense_dirichlet(const FaceArrays& values, std::vector<double>& y, bool threaded) {
+  const std::size_t nc = topo_->num_cells(), nr = rel_blocks_.size(), n = unknowns();
+  for (std::size_t a = 0; a < 3; ++a)
+    DECANT_CHECK(values[a].size() == nc, "solve_viscosity: expected solid velocities for ", nc, " cells, got ",
+                 values[a].size());
+  // The strains of g (the solid's velocity on Dirichlet faces, 0 elsewhere): dense_strains'
+  // expressions with V(j) = g at the faces of the mask and 0 at the others, which is what
+  // strains() reads from X_ in apply_dirichlet.
+  for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+    for (std::size_t k = k0; k < k1; ++k)
+      for (uint32_t t = 0; t < work_count_[k]; ++t) {
+        const std::size_t w = wstart_[k] + t;
+        double* T = &tw_[6 * w];
+        const uint16_t mask = wdmask_[w];
+        if (mask == 0) {
+          for (int j = 0; j < 6; ++j) T[j] = 0.0;  // wc (0 - 0), we (c (0 - 0) + c (0 - 0)): +0
+          continue;
+        }
+        const int32_t i = static_cast<int32_t>(k * kNc + work_cells_[k * kNc + t]);
+        const int32_t* up = &work_nbr_[6 * (k * kNc + t)];
+        const int32_t* lo = up + 3;
+        const float* C = &wcoef_[10 * w];
+        int32_t face[12];
+        int axis[12];
+        for (int a = 0; a < 3; ++a) {
+          face[a] = i, axis[a] = a;
+          face[3 + a] = up[a], axis[3 + a] = a;
+        }
+        for (int p = 0; p < 3; ++p) {
+          face[6 + 2 * p] = lo[kBeta[p]], axis[6 + 2 * p] = kAlpha[p];
+          face[7 + 2 * p] = lo[kAlpha[p]], axis[7 + 2 * p] = kBeta[p];
+        }
+        auto V = [&](int j) {
+          if (!(mask & (1u << j))) return 0.0;
+          const std::size_t f = static_cast<std::size_t>(face[j]);
+          return static_cast<double>(values[static_cast<std::size_t>(axis[j])][rel_blocks_[f / kNc] * kNc + f % kNc]);
+        };
+        const double wc = C[0];
+        for (int a = 0; a < 3; ++a) T[a] = wc * (V(3 + a) - V(a));
+        for (int p = 0; p < 3; ++p) {
+          const double we = C[1 + p];
+          T[3 + p] = we == 0 ? 0.0 : we * (C[4 + p] * (V(kAlpha[p]) - V(6 + 2 * p)) + C[7 + p] * (V(kBeta[p]) - V(7 + 2 * p)));
+        }
+      }
+  });
+  y.resize(n);
+  for_range(n, 2048, threaded, [&](std::size_t r0, std::size_t r1) {
+    for (std::size_t r = r0; r < r1; ++r) y[r] = dense_row(r);
+  });
+}
+
+// gather_row() on the dense stencils, term for term (the zero work cell stands for cells
+// without stress, a coefficient 1 for a missing neighbour).
+inline double ViscositySystem::dense_row(std::size_t r) const {
+  const double* tw = tw_.data();
+  const int a = row_axis_[r];
+  const int32_t* W = &rwork_[4 * r];
+  const float* C = &rcoef_[4 * r];
+  double v = tw[6 * static_cast<std::size_t>(W[1]) + static_cast<std::size_t>(a)] -
+             tw[6 * static_cast<std::size_t>(W[0]) + static_cast<std::size_t>(a)];
+  int sl = 0;
+  for (int bb = 0; bb < 3; ++bb) {
+    if (bb == a) continue;
+    const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
+    v += C[sl] * tw[6 * static_cast<std::size_t>(W[0]) + 3 + p];
+    v -= C[2 + sl] * tw[6 * static_cast<std::size_t>(W[2 + sl]) + 3 + p];
+    ++sl;
+  }
+  return v;
+}
+
 double ViscositySystem::dense_gather_with_mass_dot(const std::vector<double>& x, std::vector<double>& y, bool threaded) {
   const std::size_t n = unknowns();
   y.resize(n);
-  const double* tw = tw_.data();
   return det_sum(n, threaded, [&](std::size_t r) {
-    // gather_row(), term for term (the zero work cell stands for cells without stress).
-    const int a = row_axis_[r];
-    const int32_t* W = &rwork_[4 * r];
-    const float* C = &rcoef_[4 * r];
-    double v = tw[6 * static_cast<std::size_t>(W[1]) + static_cast<std::size_t>(a)] -
-               tw[6 * static_cast<std::size_t>(W[0]) + static_cast<std::size_t>(a)];
-    int sl = 0;
-    for (int bb = 0; bb < 3; ++bb) {
-      if (bb == a) continue;
-      const std::size_t p = static_cast<std::size_t>(pair_of(a, bb));
-      v += C[sl] * tw[6 * static_cast<std::size_t>(W[0]) + 3 + p];
-      v -= C[2 + sl] * tw[6 * static_cast<std::size_t>(W[2 + sl]) + 3 + p];
-      ++sl;
-    }
-    y[r] = v;
+    y[r] = dense_row(r);
     y[r] += mass_[r] * x[r];
     return x[r] * y[r];
   });
@@ -639,9 +763,21 @@ double ViscositySystem::gather_with_mass_dot(const std::vector<double>& x, std::
   });
 }
 
+void ViscositySystem::ensure_grid() {
+  if (grid_ready_) return;
+  const std::size_t ncr = rel_blocks_.size() * kNc;
+  for (std::size_t a = 0; a < 3; ++a) {
+    X_[a].assign(ncr, 0.0);
+    Tc_[a].assign(ncr, 0.0);  // zero once: strains() writes only the working cells
+    Te_[a].assign(ncr, 0.0);
+  }
+  grid_ready_ = true;
+}
+
 void ViscositySystem::apply(const std::vector<double>& x, std::vector<double>& y, bool with_mass, bool threaded) {
   const std::size_t n = unknowns();
   DECANT_CHECK(x.size() == n, "ViscositySystem::apply: expected ", n, " values, got ", x.size());
+  ensure_grid();
   for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
     for (std::size_t r = r0; r < r1; ++r) X_[row_axis_[r]][row_loc_[r]] = x[r];
   });
@@ -658,6 +794,7 @@ void ViscositySystem::apply_dirichlet(const FaceArrays& values, std::vector<doub
   for (std::size_t a = 0; a < 3; ++a)
     DECANT_CHECK(values[a].size() == nc, "solve_viscosity: expected solid velocities for ", nc, " cells, got ",
                  values[a].size());
+  ensure_grid();
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k)
       for (std::size_t a = 0; a < 3; ++a)
@@ -691,9 +828,14 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
   }
   // b = M u* - K g (g: the solid's velocity on Dirichlet faces); x0 = u*, plus the last
   // solve's viscous change where it has one (warm start).
-  S.apply_dirichlet(u_solid, S.q_, threaded);
+  const bool dense = opt.dense_product;
+  if (dense)
+    S.dense_dirichlet(u_solid, S.q_, threaded);
+  else
+    S.apply_dirichlet(u_solid, S.q_, threaded);
   S.b_.resize(n);
-  S.x_.resize(n);
+  S.x_.resize(n + 1);
+  S.x_[n] = 0.0;  // the dense product's "not an unknown"
   const std::size_t nr = S.rel_blocks_.size();
   auto block_key = [&](std::size_t global_block) {  // the same block in the last solve's topology
     const Int3 o = topo.origin(global_block);
@@ -722,11 +864,17 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
       }
     }
   });
-  S.apply(S.x_, S.q_, true, threaded);
+  if (dense) {  // q = A x0: apply(with_mass) on the dense stencils (bitwise the same)
+    S.dense_strains(S.x_, threaded);
+    S.dense_gather_with_mass_dot(S.x_, S.q_, threaded);
+  } else {
+    S.x_.resize(n);  // apply() takes exactly the unknowns
+    S.apply(S.x_, S.q_, true, threaded);
+  }
   S.r_.resize(n);
   S.z_.resize(n);
   S.p_.assign(n + 1, 0.0);  // p_[n] == 0: the dense product's "not an unknown"
-  const bool dense = opt.dense_product;
+  if (!dense) S.ensure_grid();
   res.stiffness = S.stiffness_;
   const bool mg = opt.preconditioner == ViscosityPreconditioner::kMultigrid ||
                   (opt.preconditioner == ViscosityPreconditioner::kAuto && S.stiffness_ >= opt.auto_stiffness);

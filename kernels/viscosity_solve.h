@@ -170,6 +170,14 @@ class ViscositySystem {
   void build_dense(bool threaded);
   void dense_strains(const std::vector<double>& v, bool threaded);
   double dense_gather_with_mass_dot(const std::vector<double>& v, std::vector<double>& y, bool threaded);
+  // apply_dirichlet on the dense stencils (the Dirichlet faces each stressed cell reads,
+  // wdmask_): bitwise apply_dirichlet, without the grid's per-cell passes.
+  void dense_dirichlet(const FaceArrays& values, std::vector<double>& y, bool threaded);
+  double dense_row(std::size_t r) const;              // one row of the dense gather
+  // X_, Tc_, Te_ sized and zeroed for the current build: the grid path only (apply,
+  // apply_dirichlet, dense_product = false); the dense solve never touches them (zeroing
+  // 9 doubles per cell of the relevant blocks was 0.5 ms of a 10 ms solve on the cup).
+  void ensure_grid();
 
   // Storage is compact: only the blocks within one block of the liquid (phi < h/2) hold
   // values ("relevant" blocks, slot k at k * 512); the rest of the topology has no stress.
@@ -198,7 +206,10 @@ class ViscositySystem {
   std::vector<double> tw_;
   std::vector<int32_t> rwork_;
   std::vector<float> rcoef_;
+  std::vector<uint16_t> wdmask_;            // per work cell: which of its 12 faces are Dirichlet
+  std::vector<std::size_t> wstart_;         // per slot: its first work cell
   std::size_t nwork_ = 0;
+  bool grid_ready_ = false;
   // Warm start (ViscosityOptions::warm_start): the last solve's u** - u* per compact face,
   // its blocks (key of the block coordinate -> slot, sorted) and its dt.
   std::array<std::vector<float>, 3> prev_delta_;
