@@ -36,7 +36,6 @@ Fixture& fixture(int voxel_mm) {
     const engine::FluidState& st = f->sim->state();
     f->s.position = st.position;
     f->s.velocity = st.velocity;
-    f->s.grid_velocity = st.grid_velocity;
     f->solids.walls = {true, scene.model->domain->min(), scene.model->domain->max()};
     std::vector<kernels::Int3> cells;
     kernels::particle_cells(f->h, f->s.position, cells);
@@ -136,6 +135,16 @@ static void BM_Advect(benchmark::State& state) {
   }
   items(state, f);
 }
+static void BM_GridToParticlesAdvect(benchmark::State& state) {  // the engine's node: both in one pass
+  Fixture& f = fixture(static_cast<int>(state.range(0)));
+  std::vector<kernels::Vec3f> v = f.s.velocity, prev(v.size());
+  for (auto _ : state) {
+    std::vector<kernels::Vec3f> p = f.s.position;
+    kernels::grid_to_particles_advect(f.s.topology, f.h, f.s.bins, f.s.u, f.s.u_old, 0.97f, 1.0 / 600, nullptr,
+                                      nullptr, p, v, prev);
+  }
+  items(state, f);
+}
 static void BM_PushOut(benchmark::State& state) {
   Fixture& f = fixture(static_cast<int>(state.range(0)));
   std::vector<kernels::Vec3f> p = f.s.position, v = f.s.velocity;
@@ -152,6 +161,7 @@ BENCHMARK(BM_Pressure)->Args({40, 0})->Args({40, 1})->Unit(benchmark::kMilliseco
 BENCHMARK(BM_Extrapolate)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GridToParticles)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Advect)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GridToParticlesAdvect)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_PushOut)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();

@@ -20,7 +20,7 @@ namespace decant::engine {
 // The nodes of one substep, in graph order (kFrame runs once per step).
 enum class Node : int {
   kTopology, kSolidFractions, kParticlesToGrid, kLiquidLevelSet, kGravity, kViscosity,
-  kPressure, kExtrapolate, kGridToParticles, kAdvect, kPushOut, kFrame, kCount
+  kPressure, kExtrapolate, kGridToParticlesAdvect, kPushOut, kFrame, kCount
 };
 inline constexpr int kNodeCount = static_cast<int>(Node::kCount);
 const char* node_name(Node n);
@@ -49,18 +49,17 @@ struct StepStats {
   // --- numerical faults (issue 10; engine/faults.h says which stop the pass) ------------
   std::size_t non_finite = 0;          // NaN/Inf values a kernel wrote (the step then fails)
   int pressure_unconverged = 0;        // kPressure: substeps whose solve ended above tolerance
-  std::size_t cfl_overruns = 0;        // kAdvect: particles that moved > cfl voxels in a substep
-  double max_cfl = 0;                  // kAdvect: largest displacement in voxels, max over substeps
+  std::size_t cfl_overruns = 0;        // kGridToParticlesAdvect: particles that moved > cfl voxels in a substep
+  double max_cfl = 0;                  // kGridToParticlesAdvect: largest displacement in voxels, max over substeps
   std::size_t escaped_particles = 0;   // kPushOut: particles outside the domain after the step
 };
 
 struct FluidState {
   // --- particles (structure of arrays; index j is the same parcel for the whole pass) --
-  std::vector<kernels::Vec3f> position;  // set by seeding; written by kAdvect, kPushOut
-  std::vector<kernels::Vec3f> velocity;  // set by seeding; written by kGridToParticles, kPushOut
+  std::vector<kernels::Vec3f> position;  // set by seeding; written by kGridToParticlesAdvect, kPushOut
+  std::vector<kernels::Vec3f> velocity;  // set by seeding; written by kGridToParticlesAdvect, kPushOut
   std::vector<uint32_t> id;              // set by seeding (0..n-1); never written
-  std::vector<kernels::Vec3f> previous_position;  // kAdvect: positions before advection (kPushOut)
-  std::vector<kernels::Vec3f> grid_velocity;  // kGridToParticles: (u_old + u_new)/2 at the particle (RK2), in bin order (bins.order)
+  std::vector<kernels::Vec3f> previous_position;  // kGridToParticlesAdvect: positions before advection (kPushOut)
 
   // --- time ---------------------------------------------------------------------------
   int step = 0;                          // Simulator::step, after kFrame
@@ -78,7 +77,8 @@ struct FluidState {
                                          // (kernels::solid_boundary_faces)
   kernels::FaceArrays u;                 // kParticlesToGrid, then kGravity, kViscosity,
                                          // kPressure, kExtrapolate: MAC velocity, m/s
-  kernels::FaceArrays u_old;             // kParticlesToGrid: u after the transfer (FLIP delta)
+  kernels::FaceArrays u_old;             // kParticlesToGrid: u after the transfer (FLIP delta; read,
+                                         // never written, by kGridToParticlesAdvect)
   kernels::FaceArrays weight;            // kParticlesToGrid: sum of trilinear weights
   std::vector<float> phi;                // kLiquidLevelSet: liquid level set at cell centres, m
   std::vector<float> pressure;           // kPressure: p dt / (rho h), m/s (see kernels/pressure.h)

@@ -34,8 +34,7 @@ const char* node_name(Node n) {
     case Node::kViscosity: return "viscosity";
     case Node::kPressure: return "pressure";
     case Node::kExtrapolate: return "extrapolate";
-    case Node::kGridToParticles: return "grid to particles";
-    case Node::kAdvect: return "advect";
+    case Node::kGridToParticlesAdvect: return "grid to particles + advect";
     case Node::kPushOut: return "push out";
     case Node::kFrame: return "frame";
     case Node::kCount: break;
@@ -71,7 +70,7 @@ std::size_t FluidState::memory_bytes() const {
   auto faces = [](const kernels::FaceArrays& f) {
     return (f[0].capacity() + f[1].capacity() + f[2].capacity()) * sizeof(float);
   };
-  return (position.capacity() + velocity.capacity() + grid_velocity.capacity() + previous_position.capacity()) *
+  return (position.capacity() + velocity.capacity() + previous_position.capacity()) *
              sizeof(Vec3f) +
          id.capacity() * 4 + topology.memory_bytes() + bins.memory_bytes() + faces(fraction) + faces(u_solid) +
          faces(u) + faces(u_old) + faces(weight) + phi.capacity() * 4 + pressure.capacity() * 4 +
@@ -90,7 +89,6 @@ FluidState make_state(const FluidModel& model, std::vector<Vec3f> positions, std
   s.velocity = std::move(velocities);
   s.id.resize(s.position.size());
   for (std::size_t i = 0; i < s.id.size(); ++i) s.id[i] = static_cast<uint32_t>(i);
-  s.grid_velocity.assign(s.position.size(), Vec3f{});
   for (const SolidModel& sm : model.solids) s.solid_pose.push_back(sm.poses.front());
   return s;
 }
@@ -215,7 +213,6 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     state_.solid_pose.clear();
     for (const SolidModel& sm : m.solids) state_.solid_pose.push_back(sm.poses.front());
   }
-  state_.grid_velocity.resize(state_.position.size());
   next_pose_.assign(m.solids.size(), std::nullopt);
 
   Graph& G = *graph_;
@@ -334,25 +331,21 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     // steps (tests/engine/flip_stability_test.cpp).
     kernels::set_solid_faces(S.solid_boundary, S.u_solid, S.u, thr);
   });
-  auto* g2p = make(Node::kGridToParticles, [this, &S, &m, h, thr] {
-    // A component whose stencil touches a solid boundary face takes PIC (see
-    // kernels/transfer.h): FLIP's delta is not defined at closed faces.
-    kernels::grid_to_particles(S.topology, h, S.bins, S.u, S.u_old, static_cast<float>(m.flip_ratio), S.position,
-                               S.velocity, S.grid_velocity, thr, &S.solid_boundary);
-    check_finite(floats(S.velocity), "particle velocities", Node::kGridToParticles, graph_->non_finite,
-                 graph_->stats->step, graph_->substep, thr);
-  });
-  auto* advect = make(Node::kAdvect, [this, &S, &m, h, thr] {
+  // G2P and RK2 advection as one node, one pass over the blocks (kernels/transfer.h,
+  // grid_to_particles_advect: bitwise what the two kernels gave one after the other).
+  // A component whose stencil touches a solid boundary face takes PIC (FLIP's delta is not
+  // defined at closed faces); the time-centred velocity (u_old + u_new) / 2 of the second
+  // RK2 stage obeys the same boundary condition as u (the kernel takes the solid's velocity
+  // on the boundary faces of u_old, which it only reads).
+  auto* g2p_advect = make(Node::kGridToParticlesAdvect, [this, &S, &m, h, thr] {
     S.previous_position.resize(S.position.size());
-    kernels::for_range(S.position.size(), 1 << 14, thr, [&S](std::size_t b, std::size_t e) {
-      std::copy(S.position.begin() + b, S.position.begin() + e, S.previous_position.begin() + b);
-    });
-    // The time-centred velocity (u_old + u_new) / 2 obeys the same boundary condition
-    // (u_old is not read after G2P).
-    kernels::set_solid_faces(S.solid_boundary, S.u_solid, S.u_old, thr);
-    kernels::advect_rk2(S.topology, h, S.u, S.u_old, graph_->dt, S.bins, S.grid_velocity, S.position, thr);
-    check_finite(floats(S.position), "particle positions", Node::kAdvect, graph_->non_finite, graph_->stats->step,
-                 graph_->substep, thr);
+    kernels::grid_to_particles_advect(S.topology, h, S.bins, S.u, S.u_old, static_cast<float>(m.flip_ratio),
+                                      graph_->dt, &S.solid_boundary, &S.u_solid, S.position, S.velocity,
+                                      S.previous_position, thr);
+    check_finite(floats(S.velocity), "particle velocities", Node::kGridToParticlesAdvect, graph_->non_finite,
+                 graph_->stats->step, graph_->substep, thr);
+    check_finite(floats(S.position), "particle positions", Node::kGridToParticlesAdvect, graph_->non_finite,
+                 graph_->stats->step, graph_->substep, thr);
     count_cfl_overruns(S.position, S.previous_position, h, m.cfl, *graph_->stats, thr);
   });
   auto* push = make(Node::kPushOut, [this, &S, &m, h, thr] {
@@ -380,9 +373,8 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
   flow::make_edge(*gravity, *viscosity);
   flow::make_edge(*viscosity, *pressure);
   flow::make_edge(*pressure, *extrapolate);
-  flow::make_edge(*extrapolate, *g2p);
-  flow::make_edge(*g2p, *advect);
-  flow::make_edge(*advect, *push);
+  flow::make_edge(*extrapolate, *g2p_advect);
+  flow::make_edge(*g2p_advect, *push);
 
   G.frame_out = std::make_unique<flow::broadcast_node<std::shared_ptr<const Frame>>>(G.sinks);
   G.frame = std::make_unique<flow::continue_node<flow::continue_msg>>(G.steps, [this](const flow::continue_msg&) {

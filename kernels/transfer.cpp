@@ -5,6 +5,10 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -18,6 +22,16 @@ namespace {
 
 
 inline int ifloor(double v) { return static_cast<int>(std::floor(v)); }
+// floor(g) for |g| < 2^31, as the same double except that -0.0 gives +0.0 (every use below
+// takes g - floor(g) as a trilinear weight, and a weight's sign of zero changes no sum that
+// starts at +0: the results are bitwise those of std::floor). Without SSE4.1 (the build's
+// x86-64 baseline) std::floor is a 10-instruction sequence; this is a truncation, a
+// conversion back and a compare: the perf samples of G2P and P2G's scatter showed about a
+// fifth on the floors (dam break, 105k particles, 1 thread).
+inline double fast_floor(double g) {
+  const double t = static_cast<double>(static_cast<int>(g));
+  return t > g ? t - 1.0 : t;
+}
 // Block offset (-1, 0, 1) of a halo coordinate h in [-1, 8] relative to a block.
 inline int halo_block(int h) { return h < 0 ? -1 : (h >= kBlockDim ? 1 : 0); }
 
@@ -180,7 +194,7 @@ struct PointCoords {
 inline void point_coords(const Vec3f& x, double inv_h, PointCoords& pc) {
   for (int ax = 0; ax < 3; ++ax) {
     const double g = x[ax] * inv_h;
-    const double fl = std::floor(g), flh = std::floor(g - 0.5);
+    const double fl = fast_floor(g), flh = fast_floor(g - 0.5);
     pc.bi[ax] = static_cast<int>(fl);
     pc.fi[ax] = static_cast<float>(g - fl);
     pc.bh[ax] = static_cast<int>(flh);
@@ -397,7 +411,7 @@ void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins&
         float fi[3], fh[3];
         for (int ax = 0; ax < 3; ++ax) {
           const double g = p[ax] * inv - org[ax];
-          const double fl = std::floor(g), flh = std::floor(g - 0.5);
+          const double fl = fast_floor(g), flh = fast_floor(g - 0.5);
           bi[ax] = static_cast<int>(fl);
           fi[ax] = static_cast<float>(g - fl);
           bh[ax] = static_cast<int>(flh);
@@ -624,6 +638,211 @@ void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new, c
           }
           v[c] = 0.5f * (un + uo);
         }
+        pos[i] = x + fdt * v;
+      }
+    }
+  });
+}
+
+namespace {
+
+// The fused kernel's windows: for each component, the two fields a stage reads side by side
+// ({u_new, u_old} for G2P, {u_new, u_old at the solid's velocity on boundary faces} for RK2's
+// second stage), so that one 8-byte load fetches both values of a corner.
+using FusedW = Window<2>;
+
+// Both fields of one stage at a point, for the 3 components: un[c] = sum_k w_c[k] u_new(corner
+// k), uo[c] likewise from the second field, each a sum over k = 0..7 in order, starting at
+// +0, with w = (wx wy) wz: the floats of window_stencil and the scalar loops of
+// grid_to_particles / advect_rk2. With SSE2 the 6 sums are lanes of two vectors (x and y
+// components in one, z in the other), each lane its own sequential sum, so the order per
+// sum is unchanged. Returns false if a corner lies outside the window (the caller then takes
+// the general lookup). `cb` (may be null): any boundary face among the 8 corners, per corner 0.
+inline bool gather_pairs(const PointCoords& pc, const Int3& org, const float* const win[3],
+                         const uint8_t* const cb[3], float un[3], float uo[3], bool touched[3]) {
+  using W = FusedW;
+  const int o[3] = {org.x, org.y, org.z};
+  int l0[3];
+  for (int c = 0; c < 3; ++c) {
+    int base[3];
+    for (int ax = 0; ax < 3; ++ax) {
+      base[ax] = (ax == c ? pc.bi[ax] : pc.bh[ax]) - o[ax];
+      if (base[ax] < -2 || base[ax] > kBlockDim) return false;
+    }
+    l0[c] = W::index(base[0], base[1], base[2]);
+  }
+  if (cb != nullptr)
+    for (int c = 0; c < 3; ++c) touched[c] = cb[c][l0[c]] != 0;
+#if defined(__SSE2__)
+  // Lanes of A: (x, u_new), (x, second), (y, u_new), (y, second); of B: (z, u_new), (z, second).
+  const __m128 one = _mm_set1_ps(1.0f);
+  const __m128 fxa = _mm_setr_ps(pc.fi[0], pc.fi[0], pc.fh[0], pc.fh[0]);
+  const __m128 fya = _mm_setr_ps(pc.fh[1], pc.fh[1], pc.fi[1], pc.fi[1]);
+  const __m128 fza = _mm_set1_ps(pc.fh[2]);
+  const __m128 fxb = _mm_set1_ps(pc.fh[0]), fyb = _mm_set1_ps(pc.fh[1]), fzb = _mm_set1_ps(pc.fi[2]);
+  const __m128 wxa[2] = {_mm_sub_ps(one, fxa), fxa}, wya[2] = {_mm_sub_ps(one, fya), fya},
+               wza[2] = {_mm_sub_ps(one, fza), fza};
+  const __m128 wxb[2] = {_mm_sub_ps(one, fxb), fxb}, wyb[2] = {_mm_sub_ps(one, fyb), fyb},
+               wzb[2] = {_mm_sub_ps(one, fzb), fzb};
+  const float* p0 = win[0] + 2 * l0[0];
+  const float* p1 = win[1] + 2 * l0[1];
+  const float* p2 = win[2] + 2 * l0[2];
+  __m128 acc_a = _mm_setzero_ps(), acc_b = _mm_setzero_ps();
+  const __m128 zero = _mm_setzero_ps();
+  for (int k = 0; k < 8; ++k) {
+    const int dx = k >> 2, dy = (k >> 1) & 1, dz = k & 1;
+    const __m128 wa = _mm_mul_ps(_mm_mul_ps(wxa[dx], wya[dy]), wza[dz]);
+    const __m128 wb = _mm_mul_ps(_mm_mul_ps(wxb[dx], wyb[dy]), wzb[dz]);
+    const int off = 2 * W::corner(k);
+    __m128 va = _mm_loadl_pi(zero, reinterpret_cast<const __m64*>(p0 + off));
+    va = _mm_loadh_pi(va, reinterpret_cast<const __m64*>(p1 + off));
+    const __m128 vb = _mm_loadl_pi(zero, reinterpret_cast<const __m64*>(p2 + off));
+    acc_a = _mm_add_ps(acc_a, _mm_mul_ps(wa, va));
+    acc_b = _mm_add_ps(acc_b, _mm_mul_ps(wb, vb));
+  }
+  alignas(16) float t[8];
+  _mm_store_ps(t, acc_a);
+  _mm_store_ps(t + 4, acc_b);
+  un[0] = t[0];
+  uo[0] = t[1];
+  un[1] = t[2];
+  uo[1] = t[3];
+  un[2] = t[4];
+  uo[2] = t[5];
+#else
+  for (int c = 0; c < 3; ++c) {
+    float f[3];
+    for (int ax = 0; ax < 3; ++ax) f[ax] = ax == c ? pc.fi[ax] : pc.fh[ax];
+    const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
+    float a = 0, b = 0;
+    for (int k = 0; k < 8; ++k) {
+      const float w = wx[k >> 2] * wy[(k >> 1) & 1] * wz[k & 1];
+      const float* p = win[c] + 2 * (l0[c] + W::corner(k));
+      a += w * p[0];
+      b += w * p[1];
+    }
+    un[c] = a;
+    uo[c] = b;
+  }
+#endif
+  return true;
+}
+
+// Interleaves two margin-2 windows into pairs.
+inline void interleave(const float* a, const float* b, float* dst) {
+  for (int l = 0; l < FusedW::N; ++l) {
+    dst[2 * l] = a[l];
+    dst[2 * l + 1] = b[l];
+  }
+}
+
+}  // namespace
+
+// The fused node: grid_to_particles' body and advect_rk2's, particle by particle, through
+// one set of margin-2 windows (a particle's own corners lie in the margin-1 part, so its
+// G2P stencil reads the same values as grid_to_particles' margin-1 window), each holding
+// a component's two fields of a stage in pairs (gather_pairs); the second stage's pairs hold
+// u_old with the boundary faces at the solid's velocity (what set_solid_faces wrote into
+// u_old before advect_rk2), so u_old itself is not written; the boundary test of G2P is one
+// byte per component (any boundary face among the 8 corners, precomputed per window).
+// Before (dam break, 105k particles, 1 thread, callgrind): G2P 503M and advection 456M
+// instructions over 7 steps, about 650 per particle each.
+void grid_to_particles_advect(const SparseTopology& topo, double h, const ParticleBins& bins,
+                              const FaceArrays& u_new, const FaceArrays& u_old, float flip, double dt,
+                              const FaceFlags* boundary, const FaceArrays* u_solid, std::span<Vec3f> pos,
+                              std::span<Vec3f> vel, std::span<Vec3f> previous_pos, bool threaded) {
+  using W = FusedW;
+  const std::size_t n = bins.order.size();
+  DECANT_CHECK(pos.size() == n && vel.size() == n && (previous_pos.empty() || previous_pos.size() == n),
+               "grid_to_particles_advect: expected ", n, " binned particles, got ", pos.size(), " positions, ",
+               vel.size(), " velocities, ", previous_pos.size(), " previous positions");
+  DECANT_CHECK((boundary == nullptr) == (u_solid == nullptr),
+               "grid_to_particles_advect: expected the boundary flags and the solid's face velocities together");
+  const float fdt = static_cast<float>(dt);
+  const double inv = 1.0 / h;
+  const bool solid = boundary != nullptr;
+  struct Buffers {
+    float un[W::N], uo[W::N], us[W::N];  // one component's windows, before interleaving
+    uint8_t bd[W::N];
+    alignas(16) float p[3][2 * W::N];  // {u_new, u_old}: G2P
+    alignas(16) float q[3][2 * W::N];  // {u_new, u_old at u_solid on boundary faces}: RK2
+    uint8_t cb[3][W::N];               // a boundary face among the 8 corners from here
+  };
+  for_range(topo.num_blocks(), 1, threaded, [&](std::size_t b0, std::size_t b1) {
+    auto win = std::make_unique<Buffers>();
+    Stencil st;
+    PointCoords pc;
+    const float* pw[3] = {win->p[0], win->p[1], win->p[2]};
+    const float* qw[3] = {solid ? win->q[0] : win->p[0], solid ? win->q[1] : win->p[1],
+                          solid ? win->q[2] : win->p[2]};
+    const uint8_t* cbw[3] = {win->cb[0], win->cb[1], win->cb[2]};
+    for (std::size_t b = b0; b < b1; ++b) {
+      const auto [s0, s1] = block_particles(bins, b);
+      if (s0 == s1) continue;
+      for (std::size_t c = 0; c < 3; ++c) {
+        load_window<2>(topo, b, u_new[c].data(), win->un);
+        load_window<2>(topo, b, u_old[c].data(), win->uo);
+        interleave(win->un, win->uo, win->p[c]);
+        if (!solid) continue;
+        load_window<2>(topo, b, (*boundary)[c].data(), win->bd);
+        load_window<2>(topo, b, (*u_solid)[c].data(), win->us);
+        for (int l = 0; l < W::N; ++l) win->us[l] = win->bd[l] ? win->us[l] : win->uo[l];
+        interleave(win->un, win->us, win->q[c]);
+        constexpr int kLast = W::N - W::corner(7);
+        const uint8_t* d = win->bd;
+        uint8_t* cb = win->cb[c];
+        for (int l = 0; l < kLast; ++l)
+          cb[l] = d[l] | d[l + W::corner(1)] | d[l + W::corner(2)] | d[l + W::corner(3)] | d[l + W::corner(4)] |
+                  d[l + W::corner(5)] | d[l + W::corner(6)] | d[l + W::corner(7)];
+        for (int l = kLast; l < W::N; ++l) cb[l] = 0;
+      }
+      const Int3 org = topo.origin(b);
+      const int hint = static_cast<int>(b);
+      int hb[3];
+      hint_block(topo, hint, hb);
+      for (uint32_t s = s0; s < s1; ++s) {
+        const std::size_t i = bins.order[s];
+        const Vec3f x{bins.sorted_pos[3 * s], bins.sorted_pos[3 * s + 1], bins.sorted_pos[3 * s + 2]};
+        const Vec3f v0{bins.sorted_vel[3 * s], bins.sorted_vel[3 * s + 1], bins.sorted_vel[3 * s + 2]};
+        // G2P, as grid_to_particles.
+        point_coords(x, inv, pc);
+        float un[3], uo[3];
+        bool touched[3] = {false, false, false};
+        if (!gather_pairs(pc, org, pw, solid ? cbw : nullptr, un, uo, touched))
+          for (int c = 0; c < 3; ++c) {
+            const std::size_t cc = static_cast<std::size_t>(c);
+            stencil_of(topo, hint, hb, pc, c, st);
+            apply_stencil2(st, u_new[cc], u_old[cc], un[c], uo[c]);
+            if (solid)
+              for (int k = 0; k < 8; ++k)
+                if (st.id[k] >= 0 && (*boundary)[cc][static_cast<std::size_t>(st.id[k])]) touched[c] = true;
+          }
+        const float f = touched[0] || touched[1] || touched[2] ? 0.0f : flip;
+        Vec3f out;
+        for (int c = 0; c < 3; ++c) out[c] = f * (v0[c] + un[c] - uo[c]) + (1.0f - f) * un[c];
+        vel[i] = out;
+        // RK2, as advect_rk2, from the first stage just computed.
+        const Vec3f gv = 0.5f * (Vec3f{un[0], un[1], un[2]} + Vec3f{uo[0], uo[1], uo[2]});
+        const Vec3f mid = x + (0.5f * fdt) * gv;
+        point_coords(mid, inv, pc);
+        float a[3], bs[3];
+        bool unused[3] = {false, false, false};
+        if (!gather_pairs(pc, org, qw, nullptr, a, bs, unused))
+          for (int c = 0; c < 3; ++c) {
+            const std::size_t cc = static_cast<std::size_t>(c);
+            stencil_of(topo, hint, hb, pc, c, st);
+            a[c] = 0;
+            bs[c] = 0;
+            for (int k = 0; k < 8; ++k) {
+              if (st.id[k] < 0) continue;
+              const std::size_t id = static_cast<std::size_t>(st.id[k]);
+              a[c] += st.w[k] * u_new[cc][id];
+              bs[c] += st.w[k] * (solid && (*boundary)[cc][id] ? (*u_solid)[cc][id] : u_old[cc][id]);
+            }
+          }
+        Vec3f v;
+        for (int c = 0; c < 3; ++c) v[c] = 0.5f * (a[c] + bs[c]);
+        if (!previous_pos.empty()) previous_pos[i] = x;
         pos[i] = x + fdt * v;
       }
     }

@@ -94,6 +94,20 @@ void advect_rk2(const SparseTopology& topo, double h, const FaceArrays& u_new,
                 const FaceArrays& u_old, double dt, const ParticleBins& bins,
                 std::span<const Vec3f> grid_vel, std::span<Vec3f> pos, bool threaded = true);
 
+// G2P and RK2 advection in one pass over the blocks (the engine's node): for each particle,
+// in bin order, exactly what grid_to_particles (with `boundary`), then
+// set_solid_faces(*boundary, *u_solid, u_old), then advect_rk2 compute, bitwise: the
+// velocity of the FLIP/PIC blend, the first RK2 stage (u_old + u_new) / 2 at x from the
+// same interpolation, the midpoint, and the second stage from u_new and u_old with the
+// boundary faces at the solid's velocity. Each block's windows are loaded once for both
+// and there is no grid_vel array in between; u_old is only read (the boundary faces'
+// values are taken from u_solid inside the windows). previous_pos (if not empty) receives
+// x before the move. boundary and u_solid: both or neither (neither: no solid faces).
+void grid_to_particles_advect(const SparseTopology& topo, double h, const ParticleBins& bins,
+                              const FaceArrays& u_new, const FaceArrays& u_old, float flip, double dt,
+                              const FaceFlags* boundary, const FaceArrays* u_solid, std::span<Vec3f> pos,
+                              std::span<Vec3f> vel, std::span<Vec3f> previous_pos, bool threaded = true);
+
 // The solid's boundary faces: closed faces (fraction == 0) with an open cell (a cell
 // with any face fraction > 0) on at least one side, i.e. the faces whose normal crosses
 // the solid's surface. Closed faces between two closed cells (inside the solid, e.g. the

@@ -368,6 +368,57 @@ TEST(Advect, BitwiseEqualToPerPointSampling) {
   }
 }
 
+// The engine's fused node against the three kernels it replaces, run one after the other:
+// grid_to_particles (with the boundary flags), set_solid_faces on a copy of u_old, then
+// advect_rk2. Bitwise (the same products summed in the same order), on 1 and 2 threads,
+// without solids and with 1 face in 10 a boundary face, and with a step long enough that
+// many midpoints leave the margin-2 window (the general lookup then serves them).
+TEST(GridToParticlesAdvect, BitwiseEqualToTheSeparateKernels) {
+  Blob s = random_blob(20000, 14);
+  const FaceArrays un = random_faces(s, 15), uo = random_faces(s, 16), us = random_faces(s, 17);
+  FaceFlags bd;
+  std::mt19937 rng(18);
+  for (auto& a : bd) {
+    a.resize(s.topo.num_cells());
+    for (auto& x : a) x = (rng() % 10) == 0 ? 1 : 0;
+  }
+  const float flip = 0.95f;
+  for (int threads : {1, 2}) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
+    for (bool solid : {false, true})
+      for (double dt : {0.05, 0.4}) {
+        const FaceFlags* boundary = solid ? &bd : nullptr;
+        std::vector<Vec3f> v_ref = s.vel, gv(s.pos.size()), p_ref = s.pos;
+        grid_to_particles(s.topo, s.h, s.bins, un, uo, flip, s.pos, v_ref, gv, true, boundary);
+        FaceArrays uo_solid = uo;
+        if (solid) set_solid_faces(bd, us, uo_solid);
+        advect_rk2(s.topo, s.h, un, uo_solid, dt, s.bins, gv, p_ref);
+
+        std::vector<Vec3f> v = s.vel, p = s.pos, prev(s.pos.size());
+        grid_to_particles_advect(s.topo, s.h, s.bins, un, uo, flip, dt, boundary, solid ? &us : nullptr, p, v, prev);
+        std::size_t moved_out = 0;
+        for (std::size_t i = 0; i < s.pos.size(); ++i) {
+          ASSERT_EQ(v[i], v_ref[i]) << "particle " << i << " threads " << threads << " solid " << solid;
+          ASSERT_EQ(p[i], p_ref[i]) << "particle " << i << " threads " << threads << " solid " << solid << " dt " << dt;
+          ASSERT_EQ(prev[i], s.pos[i]) << "particle " << i;
+          const int bi = s.bins.block[i];
+          const Int3 o = s.topo.origin(static_cast<std::size_t>(bi));
+          const Vec3f mid = s.pos[i] + 0.5f * (p[i] - s.pos[i]);  // about the midpoint
+          for (int ax = 0; ax < 3; ++ax) {
+            const int c = static_cast<int>(std::floor(mid[ax] / s.h)) - (ax == 0 ? o.x : ax == 1 ? o.y : o.z);
+            if (c < -1 || c > 8) {
+              ++moved_out;
+              break;
+            }
+          }
+        }
+        if (dt > 0.1) {
+          EXPECT_GT(moved_out, 0u) << "no midpoint left the window: the general lookup is untested";
+        }
+      }
+  }
+}
+
 // Level set of one particle at a cell centre: phi = |x_c - x_p| - r exactly (float, 1e-6).
 TEST(LiquidLevelSet, SingleParticleDistances) {
   Blob s;
