@@ -10,8 +10,11 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <array>
 #include <functional>
+#include <limits>
 #include <memory>
+#include <vector>
 
 namespace decant::kernels {
 
@@ -36,6 +39,20 @@ class LevelSet {
   double voxel_size() const { return voxel_; }
   double background() const { return background_; }
 
+  // Index-space coordinates (the grid's map) of a point of the solid's frame: the sampler
+  // interpolates the voxel values at floor(index) .. floor(index) + 1.
+  Eigen::Vector3d to_index(const Eigen::Vector3d& local) const;
+  // A slope bound of the trilinear field: slope()[a] is the largest |difference| (metres)
+  // between voxel values adjacent along index axis a, over the slot table's region (the
+  // leaves' bounding box and one 8^3 slot beyond). Each cell's trilinear derivative along a
+  // is an average of four such differences, so for index points p, q whose sampled cells
+  // all lie in that region (covers(min, max) for the box of p and q):
+  //   |value(p) - value(q)| <= sum_a slope()[a] |p_a - q_a|.
+  // Infinite when the grid's map is not an axis scale (+ translation) or it has no leaf.
+  const Eigen::Vector3d& slope() const { return slope_; }
+  // The cells sampled at every index point of [lo, hi] lie in the slope region.
+  bool covers(const Eigen::Vector3d& index_lo, const Eigen::Vector3d& index_hi) const;
+
   // A sampler with its own OpenVDB accessor (cached leaf): one per thread or task.
   class Sampler {
    public:
@@ -57,7 +74,18 @@ class LevelSet {
  private:
   std::shared_ptr<Impl> impl_;
   Eigen::AlignedBox3d bounds_;
+  void build_slots();
+
   double voxel_ = 0, background_ = 0;
+  // The slot table: per 8^3 slot (aligned as OpenVDB's leaves) of the region, the leaf's
+  // values or null and the tile's value. The sampler reads the corners from it instead of
+  // through an OpenVDB accessor (a hashed tree walk per corner at leaf edges and in tiles).
+  bool scale_map_ = false;  // the map is an axis scale (+ translation): to_index below
+  std::array<double, 3> inv_scale_{}, translation_{};
+  std::array<int, 3> slot_lo_{}, slot_dim_{};
+  std::vector<const float*> slot_leaf_;
+  std::vector<float> slot_tile_;
+  Eigen::Vector3d slope_ = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
 };
 
 // Signed distances of shapes used by tests, scenes and seeding (frame of the shape).

@@ -259,7 +259,7 @@ double max_surface_speed(const LevelSet& ls, const RigidMotion& motion) {
 
 std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec3f> pos,
                                std::span<Vec3f> vel, bool threaded, std::span<const Vec3f> previous,
-                               double step, const SolidSet* begin) {
+                               double step, const SolidSet* begin, bool slope_skip) {
   DECANT_CHECK(begin == nullptr || begin->solids.size() == set.solids.size(), "push_out_of_solids: ",
                set.solids.size(), " solids at the end of the substep but ", begin ? begin->solids.size() : 0,
                " at its start");
@@ -292,21 +292,53 @@ std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec
           const SolidInstance& sb = start.solids[k];
           const Eigen::Vector3d p1 = se.pose.to_local(x);
           const bool in_box = se.world_bounds.contains(x);  // sample_with's test (pad 0)
-          double v1 = inf;
-          if (in_box) {
-            v1 = smp.s[k]->value(p1);
-            phi_end = std::min(phi_end, v1);
-          }
           const Eigen::Vector3d p0 = sb.pose.to_local(x0);
           const Eigen::AlignedBox3d& lb = se.level_set->bounds();
-          if (!lb.intersects(Eigen::AlignedBox3d(p0.cwiseMin(p1), p0.cwiseMax(p1)))) continue;
-          if (smp.s[k]->value(p0) < 0) continue;  // started inside: the push below decides
+          LevelSet::Sampler& sk = *smp.s[k];
+          if (!lb.intersects(Eigen::AlignedBox3d(p0.cwiseMin(p1), p0.cwiseMax(p1)))) {
+            if (in_box) phi_end = std::min(phi_end, sk.value(p1));
+            continue;
+          }
+          const double v0 = sk.value(p0);
+          if (v0 < 0) {  // started inside: the push below decides
+            if (in_box) phi_end = std::min(phi_end, sk.value(p1));
+            continue;
+          }
+          // The slope bound (LevelSet::slope): every sample of the path, p1's too, is at
+          // least v0 - bound, with bound = sum_a slope_a |p1 - p0|_a in index units (plus a
+          // millionth of a voxel per axis and of the background against rounding). Where
+          // that is >= max(margin, 0) the walk below finds no sample inside and p1's value
+          // only enters phi_x, which is only compared with margin (>= margin either way):
+          // skipping both is exact. Otherwise samples the bound proves positive are
+          // skipped (sphere tracing with the slope bound): the first sample inside, the
+          // hit, is the same. Most of a container's liquid lies voxels away from its
+          // walls and moves a fraction of a voxel per substep: one sample instead of
+          // 2 + the path's (cup mu 0.5: push out 9.3 ms per step, most of it these samples).
+          const LevelSet& ls = *se.level_set;
+          const Eigen::Vector3d u0 = ls.to_index(p0), u1 = ls.to_index(p1);
+          const bool bounded = slope_skip && ls.covers(u0.cwiseMin(u1), u0.cwiseMax(u1));
+          const double slack = 1e-6 * (ls.background() + ls.slope().sum());
+          const double drop = bounded ? ls.slope().dot((u1 - u0).cwiseAbs()) + slack : inf;
+          if (bounded && v0 - drop >= std::max(margin, 0.0)) continue;
+          double v1 = inf;
+          if (in_box) {
+            v1 = sk.value(p1);
+            phi_end = std::min(phi_end, v1);
+          }
           const int n = std::max(1, static_cast<int>(std::ceil((p1 - p0).norm() / step)));
-          for (int j = 1; j <= n; ++j) {
+          // Per sample step the field falls by at most drop / n; the samples after one of
+          // value v that the bound keeps >= 0 (k steps with k (drop / n) + slack < v).
+          const double per = drop / n;
+          auto clear_after = [&](double v) {
+            if (!bounded || !(per > 0)) return 0;
+            const double k = std::floor((v - slack) / per);
+            return k >= 1 ? static_cast<int>(std::min<double>(k - 1, n)) : 0;
+          };
+          for (int j = 1 + clear_after(v0); j <= n;) {
             const double t = static_cast<double>(j - 1) / n;  // the last point outside
             if (t >= best_t) break;
             const Eigen::Vector3d pj = j == n ? p1 : Eigen::Vector3d(p0 + (p1 - p0) * (static_cast<double>(j) / n));
-            const double vj = j == n && in_box ? v1 : smp.s[k]->value(pj);
+            const double vj = j == n && in_box ? v1 : sk.value(pj);
             if (vj < 0) {
               best_t = t;
               best = static_cast<int>(k);
@@ -314,6 +346,7 @@ std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec
               stop_local = p0 + (p1 - p0) * t;
               break;
             }
+            j += 1 + clear_after(vj);
           }
         }
         if (set.walls.enabled && set.walls.phi(x0) >= 0 && set.walls.phi(x) < 0) {  // static walls: the world path

@@ -90,10 +90,12 @@ double max_surface_speed(const LevelSet& ls, const RigidMotion& motion);
 // `previous` relative to the solid at `begin` (the solids at the substep's start; null: the
 // same as `set`) to the end position relative to `set`: a wall that moves toward a particle
 // is caught like a particle that moves into the wall. Walls are static: their path is the
-// world path.
+// world path. `slope_skip` (the default) skips the path samples a level set's slope bound
+// (LevelSet::slope) proves outside: bitwise the same result; false samples every one (the
+// reference the tests compare against).
 std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec3f> pos,
                                std::span<Vec3f> vel, bool threaded = true,
                                std::span<const Vec3f> previous = {}, double step = 0,
-                               const SolidSet* begin = nullptr);
+                               const SolidSet* begin = nullptr, bool slope_skip = true);
 
 }  // namespace decant::kernels

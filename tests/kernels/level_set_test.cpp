@@ -43,3 +43,43 @@ TEST(LevelSetSampler, BitwiseEqualToBoxSampler) {
   const Eigen::Vector3d g = s.gradient(Eigen::Vector3d(0.0, 0.0, -0.012));
   EXPECT_NEAR(g.z(), -1.0, 1e-6);
 }
+
+// The same with a translated map (ScaleTranslateMap: the sampler's own to_index repeats
+// its (x - t) * inv), and the slope bound (LevelSet::slope) holds: for random point pairs
+// whose cells lie in the slot table's region, |value(p) - value(q)| <= sum_a slope_a
+// |p_a - q_a| in index units (exact arithmetic; 1e-12 m for the rounding of two samples).
+// For this signed distance sampled at voxel centres neighbours differ by at most a voxel
+// (1-Lipschitz), so the bound is at most the voxel (plus float rounding, 1e-6).
+TEST(LevelSetSampler, TranslatedMapAndSlopeBound) {
+  const Eigen::Vector3d lo(-0.05, -0.04, 0.0), hi(0.06, 0.05, 0.1);
+  const double voxel = 0.004;
+  auto f = [&](const Eigen::Vector3d& x) { return kernels::sdf::hollow_box(x, lo, hi, 0.005); };
+  auto plain = kernels::LevelSet::from_function(f, lo - Eigen::Vector3d::Constant(0.02), hi + Eigen::Vector3d::Constant(0.02), voxel);
+  openvdb::FloatGrid::Ptr moved = plain->impl().grid->deepCopy();
+  openvdb::math::Transform::Ptr tr = openvdb::math::Transform::createLinearTransform(voxel);
+  tr->postTranslate(openvdb::Vec3d(0.0013, -0.0021, 0.0007));
+  moved->setTransform(tr);
+  auto ls = kernels::level_set_from_grid(moved);
+  EXPECT_LE(plain->slope().maxCoeff(), voxel * (1 + 1e-6));
+  EXPECT_GT(plain->slope().minCoeff(), 0.5 * voxel);
+  EXPECT_EQ(ls->slope(), plain->slope());
+  auto acc = moved->getConstAccessor();
+  kernels::LevelSet::Sampler s(*ls);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-0.12, 0.18), d(-0.02, 0.02);
+  int bounded = 0;
+  for (int i = 0; i < 100000; ++i) {
+    const Eigen::Vector3d x(u(rng), u(rng), u(rng));
+    const openvdb::Vec3d idx = moved->worldToIndex(openvdb::Vec3d(x.x(), x.y(), x.z()));
+    ASSERT_EQ(s.value(x), openvdb::tools::BoxSampler::sample(acc, idx)) << "at (" << x.transpose() << ")";
+    const Eigen::Vector3d i0 = ls->to_index(x);
+    ASSERT_EQ(i0, Eigen::Vector3d(idx[0], idx[1], idx[2]));
+    const Eigen::Vector3d y = x + Eigen::Vector3d(d(rng), d(rng), d(rng));
+    const Eigen::Vector3d i1 = ls->to_index(y);
+    if (!ls->covers(i0.cwiseMin(i1), i0.cwiseMax(i1))) continue;
+    ++bounded;
+    ASSERT_LE(std::abs(s.value(x) - s.value(y)), ls->slope().dot((i1 - i0).cwiseAbs()) + 1e-12)
+        << "from (" << x.transpose() << ") to (" << y.transpose() << ")";
+  }
+  EXPECT_GT(bounded, 20000);
+}

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <random>
 
 using namespace decant::kernels;
 
@@ -211,3 +213,48 @@ TEST(PushOut, WallMovingIntoAParticleKeepsItOnItsSide) {
   EXPECT_LT(pos[0].z, 0.4986f) << "the reference case: pushed to the nearer, far side";
 }
 
+
+// The slope skip (push_out_of_solids' default) against sampling every point of every path
+// (slope_skip = false, the definition): bitwise the same positions, velocities and stuck
+// count for particles in a cup that moves and turns within the substep (begin and end
+// poses), with paths from a fraction of a voxel to several voxels, in the liquid, across
+// the walls and outside, on 1 and 2 threads. Walls of a box too.
+TEST(PushOut, SlopeSkipIsBitwiseTheFullWalk) {
+  const double h = 0.003;
+  auto cup = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.03, 0.08, 0.004); },
+                                     Eigen::Vector3d(-0.04, -0.04, -0.01), Eigen::Vector3d(0.04, 0.04, 0.09), h);
+  RigidMotion motion;
+  motion.begin.translation = Eigen::Vector3d(0.1, 0.1, 0.1);
+  motion.end.translation = Eigen::Vector3d(0.102, 0.099, 0.1005);
+  motion.end.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.3, 1, 0.1).normalized()));
+  motion.dt = 0.01;
+  SolidSet start, end;
+  start.walls = end.walls = {true, Eigen::Vector3d(0, 0, 0.105), Eigen::Vector3d(0.3, 0.3, 0.3)};
+  start.solids.push_back(SolidInstance::make(*cup, motion, 0.0));
+  end.solids.push_back(SolidInstance::make(*cup, motion, 1.0));
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-0.045, 0.045), w(0.0, 1.0);
+  std::vector<Vec3f> previous, pos, vel;
+  for (int i = 0; i < 40000; ++i) {
+    const Eigen::Vector3d x0 = Eigen::Vector3d(0.1, 0.1, 0.1 + 0.045) + Eigen::Vector3d(u(rng), u(rng), u(rng));
+    Eigen::Vector3d dir(u(rng), u(rng), u(rng));
+    const double len = (i % 3 == 0 ? 6.0 : 0.6) * h * w(rng);  // long paths and short
+    const Eigen::Vector3d x1 = x0 + len * dir.normalized();
+    previous.push_back({static_cast<float>(x0.x()), static_cast<float>(x0.y()), static_cast<float>(x0.z())});
+    pos.push_back({static_cast<float>(x1.x()), static_cast<float>(x1.y()), static_cast<float>(x1.z())});
+    vel.push_back({static_cast<float>(dir.x()), static_cast<float>(dir.y()), static_cast<float>(dir.z())});
+  }
+  std::vector<Vec3f> ref_pos = pos, ref_vel = vel;
+  const std::size_t ref_stuck = push_out_of_solids(end, 0.1 * h, ref_pos, ref_vel, false, previous, 0.25 * h, &start, false);
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < pos.size(); ++i) moved += ref_pos[i].x != pos[i].x || ref_pos[i].z != pos[i].z ? 1 : 0;
+  EXPECT_GT(moved, 2000u) << "the set-up pushes or stops particles";
+  for (const bool threaded : {false, true}) {
+    std::vector<Vec3f> p = pos, v = vel;
+    EXPECT_EQ(push_out_of_solids(end, 0.1 * h, p, v, threaded, previous, 0.25 * h, &start), ref_stuck);
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      ASSERT_EQ(std::memcmp(&p[i], &ref_pos[i], sizeof(Vec3f)), 0) << "particle " << i;
+      ASSERT_EQ(std::memcmp(&v[i], &ref_vel[i], sizeof(Vec3f)), 0) << "particle " << i;
+    }
+  }
+}
