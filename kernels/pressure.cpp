@@ -20,9 +20,9 @@ namespace decant::kernels {
 
 
 std::size_t PressureWorkspace::memory_bytes() const {
-  return (diag.capacity() + off.capacity() + rhs.capacity() + x.capacity() + r.capacity() + z.capacity() +
-          p.capacity() + Ap.capacity() + row_cell.capacity()) * 8 +
-         (nbr.capacity() + row_of_cell.capacity()) * 4 + multigrid.memory_bytes();
+  return (diag.capacity() + rhs.capacity() + x.capacity() + r.capacity() + z.capacity() + p.capacity() +
+          Ap.capacity() + row_cell.capacity() + liquid.capacity()) * 8 +
+         (word_row.capacity() + block_row.capacity()) * 4 + multigrid.memory_bytes();
 }
 
 namespace {
@@ -37,6 +37,34 @@ long neighbour_cell(const SparseTopology& topo, std::size_t b, Int3 c, int axis,
   if (nb < 0) return -1;
   return static_cast<long>(nb) * kBlockVoxels + local_index(p[0], p[1], p[2]);
 }
+
+// The six face-neighbour blocks of block b (-x, +x, -y, +y, -z, +z; -1: none), looked up
+// once per block.
+struct Sides {
+  int s[6];
+  Sides(const SparseTopology& topo, std::size_t b) {
+    for (int axis = 0; axis < 3; ++axis)
+      for (int k = 0; k < 2; ++k) {
+        int d[3] = {0, 0, 0};
+        d[axis] = k ? 1 : -1;
+        s[2 * axis + k] = topo.neighbour(b, d[0], d[1], d[2]);
+      }
+  }
+  // The cell next to cell (block b, local l, local coordinate c) along axis, sgn = -1 or
+  // +1; -1 if its block is not allocated. As neighbour_cell().
+  long next(std::size_t b, int l, const int (&c)[3], int axis, int sgn) const {
+    constexpr int stride[3] = {64, 8, 1};
+    const long id = static_cast<long>(b) * kBlockVoxels + l;
+    if (sgn < 0) {
+      if (c[axis] > 0) return id - stride[axis];
+      const int nb = s[2 * axis];
+      return nb < 0 ? -1 : static_cast<long>(nb) * kBlockVoxels + l + 7 * stride[axis];
+    }
+    if (c[axis] < kBlockDim - 1) return id + stride[axis];
+    const int nb = s[2 * axis + 1];
+    return nb < 0 ? -1 : static_cast<long>(nb) * kBlockVoxels + l - 7 * stride[axis];
+  }
+};
 
 double ghost(double q_liquid, double phi_liquid, double phi_air, double theta_min) {
   const double theta = std::max(phi_liquid / (phi_liquid - phi_air), theta_min);
@@ -53,105 +81,104 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
   DECANT_CHECK(phi.size() == nc && u[0].size() == nc && fraction[0].size() == nc,
                "project: expected arrays of ", nc, " cells, got phi ", phi.size(), ", u ", u[0].size(),
                ", fraction ", fraction[0].size());
-  // Rows: liquid cells, numbered in block order then voxel order.
-  std::vector<uint32_t> count(nb + 1, 0);
-  for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t k = a; k < b; ++k) {
-      uint32_t n = 0;
-      for (int l = 0; l < kBlockVoxels; ++l) n += phi[k * kBlockVoxels + static_cast<std::size_t>(l)] < 0 ? 1 : 0;
-      count[k + 1] = n;
-    }
-  });
-  for (std::size_t k = 0; k < nb; ++k) count[k + 1] += count[k];
-  const std::size_t n = count[nb];
+  // Rows: liquid cells, numbered in block order then voxel order. Pass 1, per block: the
+  // liquid cells' bit mask (8 words, as the topology's active words) and their count; also
+  // the outputs' defaults (q = 0, no valid face). Then the rows by prefix sums, and pass 2
+  // numbers and assembles the liquid cells alone, a neighbour's row from the masks (rank of
+  // its bit) instead of a cell -> row array over every cell of every block (filling that,
+  // and the multigrid level before the assembly overwrote it, was most of the 0.8 ms of
+  // numbering and assembly at 2 threads, dam break 105k particles, 16.7k rows in 152 blocks).
   PressureWorkspace& A = ws;
-  A.n = n;
-  // Sized without a fill: every entry is written by the parallel passes below (the serial
-  // assign() of these arrays, about 2 MB per substep at voxel 0.04, ran on one core).
-  ws.row_of_cell.resize(nc);
+  ws.liquid.resize(8 * nb);
+  ws.word_row.resize(8 * nb);
+  ws.block_row.resize(nb + 1);
   pressure.resize(nc);
   for (std::size_t a = 0; a < 3; ++a) valid[a].resize(nc);
+  for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
+    for (std::size_t k = a; k < b; ++k) {
+      const std::size_t c0 = k * kBlockVoxels;
+      std::fill_n(pressure.data() + c0, kBlockVoxels, 0.0f);
+      for (std::size_t ax = 0; ax < 3; ++ax) std::fill_n(valid[ax].data() + c0, kBlockVoxels, uint8_t{0});
+      uint32_t count = 0;
+      for (int w = 0; w < 8; ++w) {
+        const float* f = phi.data() + c0 + 64 * static_cast<std::size_t>(w);
+        uint64_t word = 0;
+        for (int j = 0; j < 64; ++j) word |= static_cast<uint64_t>(f[j] < 0) << j;
+        ws.liquid[8 * k + static_cast<std::size_t>(w)] = word;
+        count += static_cast<uint32_t>(std::popcount(word));
+      }
+      ws.block_row[k + 1] = count;
+    }
+  });
+  ws.block_row[0] = 0;
+  for (std::size_t k = 0; k < nb; ++k) {
+    int32_t r = static_cast<int32_t>(ws.block_row[k]);
+    for (std::size_t w = 8 * k; w < 8 * k + 8; ++w) {
+      ws.word_row[w] = r;
+      r += std::popcount(ws.liquid[w]);
+    }
+    ws.block_row[k + 1] = static_cast<uint32_t>(r);
+  }
+  const std::size_t n = ws.block_row[nb];
+  A.n = n;
   A.diag.resize(n);
-  A.off.resize(6 * n);
-  A.nbr.resize(6 * n);
   ws.rhs.resize(n);
   ws.row_cell.resize(n);
   std::vector<double>& rhs = ws.rhs;
   std::vector<int64_t>& row_cell = ws.row_cell;
   const bool use_mg = opt.preconditioner == Preconditioner::kMultigrid && n > 0;
-  StencilMultigrid::Level* M = nullptr;
-  if (use_mg) {
-    M = &ws.multigrid.fine();
-    M->resize(n, threaded);
-  }
-  // Numbering; also the outputs' defaults (q = 0, no valid face), block by block.
-  for_range(nb, 4, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t k = a; k < b; ++k) {
-      uint32_t r = count[k];
-      const Int3 o = topo.origin(k);
-      const std::size_t c0 = k * kBlockVoxels, c1 = c0 + kBlockVoxels;
-      std::fill(pressure.begin() + static_cast<std::ptrdiff_t>(c0), pressure.begin() + static_cast<std::ptrdiff_t>(c1), 0.0f);
-      for (std::size_t ax = 0; ax < 3; ++ax)
-        std::fill(valid[ax].begin() + static_cast<std::ptrdiff_t>(c0), valid[ax].begin() + static_cast<std::ptrdiff_t>(c1), 0);
-      for (int l = 0; l < kBlockVoxels; ++l) {
-        const std::size_t id = c0 + static_cast<std::size_t>(l);
-        if (phi[id] < 0) {
-          ws.row_of_cell[id] = static_cast<int32_t>(r);
+  // The float matrix (the multigrid's fine level) holds the couplings for CG's product too.
+  StencilMultigrid::Level& M = ws.multigrid.fine();
+  M.resize_unfilled(n);
+  // Pass 2: numbering and assembly, block by block (rows of a block are consecutive).
+  for_range(nb, 1, threaded, [&](std::size_t ba, std::size_t bb) {
+    for (std::size_t blk = ba; blk < bb; ++blk) {
+      std::size_t r = ws.block_row[blk];
+      if (r == ws.block_row[blk + 1]) continue;
+      const Sides sides(topo, blk);
+      const Int3 o = topo.origin(blk);
+      for (int wd = 0; wd < 8; ++wd)
+        for (uint64_t bits = ws.liquid[8 * blk + static_cast<std::size_t>(wd)]; bits; bits &= bits - 1, ++r) {
+          const int l = wd * 64 + std::countr_zero(bits);
+          const std::size_t id = blk * kBlockVoxels + static_cast<std::size_t>(l);
           const Int3 c = local_coord(l);
-          if (M) M->coord[r] = {o.x + c.x, o.y + c.y, o.z + c.z};
+          const int cc[3] = {c.x, c.y, c.z};
           row_cell[r] = static_cast<int64_t>(id);
-          ++r;
-        } else {
-          ws.row_of_cell[id] = -1;
-        }
-      }
-    }
-  });
-  // Assembly, one row per task item.
-  std::vector<double>& rhs_out = rhs;
-  for_range(n, 1024, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t r = a; r < b; ++r) {
-      const std::size_t id = static_cast<std::size_t>(row_cell[r]);
-      const std::size_t blk = id / kBlockVoxels;
-      const Int3 c = local_coord(static_cast<int>(id % kBlockVoxels));
-      double diag = 0, rhs = 0;
-      for (std::size_t d = 0; d < 6; ++d) {
-        A.off[6 * r + d] = 0.0;
-        A.nbr[6 * r + d] = -1;
-      }
-      for (int axis = 0; axis < 3; ++axis)
-        for (int sgn = -1; sgn <= 1; sgn += 2) {
-          const long nbc = neighbour_cell(topo, blk, c, axis, sgn);
-          const long face = sgn < 0 ? static_cast<long>(id) : nbc;
-          const int d = 2 * axis + (sgn > 0 ? 1 : 0);
-          if (face < 0) continue;  // unallocated neighbour: treated as a closed face
-          const std::size_t f = static_cast<std::size_t>(face);
-          const double w = fraction[static_cast<std::size_t>(axis)][f];
-          rhs -= sgn * (w * u[static_cast<std::size_t>(axis)][f] + (1.0 - w) * u_solid[static_cast<std::size_t>(axis)][f]);
-          if (w <= 0) continue;
-          const int32_t rn = ws.row_of_cell[static_cast<std::size_t>(nbc)];
-          if (rn >= 0) {
-            diag += w;
-            A.off[6 * r + static_cast<std::size_t>(d)] = -w;
-            A.nbr[6 * r + static_cast<std::size_t>(d)] = rn;
-          } else {
-            const double theta = std::max(phi[id] / (phi[id] - static_cast<double>(phi[static_cast<std::size_t>(nbc)])), opt.theta_min);
-            diag += w / theta;
+          M.coord[r] = {o.x + c.x, o.y + c.y, o.z + c.z};
+          M.group[r] = 0;
+          float* off = &M.off[6 * r];
+          int32_t* nbr = &M.nbr[6 * r];
+          double diag = 0, b = 0;
+          for (int axis = 0; axis < 3; ++axis)
+            for (int sgn = -1; sgn <= 1; sgn += 2) {
+              const long nbc = sides.next(blk, l, cc, axis, sgn);
+              const long face = sgn < 0 ? static_cast<long>(id) : nbc;
+              const int d = 2 * axis + (sgn > 0 ? 1 : 0);
+              off[d] = 0.0f;
+              nbr[d] = -1;
+              if (face < 0) continue;  // unallocated neighbour: treated as a closed face
+              const std::size_t f = static_cast<std::size_t>(face);
+              const double w = fraction[static_cast<std::size_t>(axis)][f];
+              b -= sgn * (w * u[static_cast<std::size_t>(axis)][f] + (1.0 - w) * u_solid[static_cast<std::size_t>(axis)][f]);
+              if (w <= 0) continue;
+              const int32_t rn = ws.row_of(static_cast<std::size_t>(nbc));
+              if (rn >= 0) {
+                diag += w;
+                off[d] = static_cast<float>(-w);  // exact: w is a float
+                nbr[d] = rn;
+              } else {
+                const double theta = std::max(phi[id] / (phi[id] - static_cast<double>(phi[static_cast<std::size_t>(nbc)])), opt.theta_min);
+                diag += w / theta;
+              }
+            }
+          if (diag <= 0) {  // enclosed in solid: decoupled, q = 0
+            diag = 1;
+            b = 0;
           }
+          A.diag[r] = diag;
+          rhs[r] = b;
+          M.diag[r] = static_cast<float>(diag);
         }
-      if (diag <= 0) {  // enclosed in solid: decoupled, q = 0
-        diag = 1;
-        rhs = 0;
-      }
-      A.diag[r] = diag;
-      rhs_out[r] = rhs;
-      if (M) {
-        M->diag[r] = static_cast<float>(diag);
-        for (std::size_t d = 0; d < 6; ++d) {
-          M->off[6 * r + d] = static_cast<float>(A.off[6 * r + d]);
-          M->nbr[6 * r + d] = A.nbr[6 * r + d];
-        }
-      }
     }
   });
   PressureResult res;
@@ -166,6 +193,7 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
     ws.multigrid.build(threaded);
     res.levels = ws.multigrid.levels();
   }
+  const StencilMultigrid::Level& F = ws.multigrid.fine();  // build() may have moved the levels
   ws.x.assign(n, 0.0);
   ws.r = rhs;
   ws.z.resize(n);
@@ -213,8 +241,8 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
         for (std::size_t i = a; i < b; ++i) {
           double s = A.diag[i] * p[i];
           for (int d = 0; d < 6; ++d) {
-            const int32_t j = A.nbr[6 * i + static_cast<std::size_t>(d)];
-            if (j >= 0) s += A.off[6 * i + static_cast<std::size_t>(d)] * p[static_cast<std::size_t>(j)];
+            const int32_t j = F.nbr[6 * i + static_cast<std::size_t>(d)];
+            if (j >= 0) s += static_cast<double>(F.off[6 * i + static_cast<std::size_t>(d)]) * p[static_cast<std::size_t>(j)];
           }
           Ap[i] = s;
         }
@@ -248,41 +276,49 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
   // neighbour when that neighbour is not liquid (only c can update that face); every
   // updated face is written by one row. The same faces and values as visiting every cell
   // of every block (test Pressure.UpdatesExactlyTheOpenFacesBesideTheLiquid); that visit
-  // was 13% of the pressure node's CPU (perf, dam break 105k particles, 1 thread).
-  for_range(n, 1024, threaded, [&](std::size_t a, std::size_t b) {
-    for (std::size_t i = a; i < b; ++i) {
-      const std::size_t id = static_cast<std::size_t>(row_cell[i]);
-      pressure[id] = static_cast<float>(x[i]);
-      const std::size_t blk = id / kBlockVoxels;
-      const Int3 c = local_coord(static_cast<int>(id % kBlockVoxels));
-      for (int axis = 0; axis < 3; ++axis) {
-        const std::size_t ax = static_cast<std::size_t>(axis);
-        // The face of this cell (between lo and id): id is liquid.
-        const long lo = neighbour_cell(topo, blk, c, axis, -1);
-        if (lo >= 0) {
-          const float w = fraction[ax][id];
-          if (w > 0) {
-            const int32_t rl = ws.row_of_cell[static_cast<std::size_t>(lo)];
-            const double qu = x[i];
-            const double ql = rl >= 0 ? x[static_cast<std::size_t>(rl)]
-                                      : ghost(x[i], phi[id], phi[static_cast<std::size_t>(lo)], opt.theta_min);
-            u[ax][id] = static_cast<float>(u[ax][id] - (qu - ql));
-            valid[ax][id] = w >= opt.min_valid_fraction ? 1 : 0;
+  // was 13% of the pressure node's CPU (perf, dam break 105k particles, 1 thread). Block by
+  // block, neighbours through the liquid masks as in the assembly.
+  for_range(nb, 1, threaded, [&](std::size_t ba, std::size_t bb) {
+    for (std::size_t blk = ba; blk < bb; ++blk) {
+      std::size_t i = ws.block_row[blk];
+      if (i == ws.block_row[blk + 1]) continue;
+      const Sides sides(topo, blk);
+      for (int wd = 0; wd < 8; ++wd)
+        for (uint64_t bits = ws.liquid[8 * blk + static_cast<std::size_t>(wd)]; bits; bits &= bits - 1, ++i) {
+          const int l = wd * 64 + std::countr_zero(bits);
+          const std::size_t id = blk * kBlockVoxels + static_cast<std::size_t>(l);
+          const Int3 c = local_coord(l);
+          const int cc[3] = {c.x, c.y, c.z};
+          pressure[id] = static_cast<float>(x[i]);
+          for (int axis = 0; axis < 3; ++axis) {
+            const std::size_t ax = static_cast<std::size_t>(axis);
+            // The face of this cell (between lo and id): id is liquid.
+            const long lo = sides.next(blk, l, cc, axis, -1);
+            if (lo >= 0) {
+              const float w = fraction[ax][id];
+              if (w > 0) {
+                const int32_t rl = ws.row_of(static_cast<std::size_t>(lo));
+                const double qu = x[i];
+                const double ql = rl >= 0 ? x[static_cast<std::size_t>(rl)]
+                                          : ghost(x[i], phi[id], phi[static_cast<std::size_t>(lo)], opt.theta_min);
+                u[ax][id] = static_cast<float>(u[ax][id] - (qu - ql));
+                valid[ax][id] = w >= opt.min_valid_fraction ? 1 : 0;
+              }
+            }
+            // The face of the upper neighbour hi (between id and hi), when hi is not liquid.
+            const long hi = sides.next(blk, l, cc, axis, 1);
+            if (hi >= 0 && ws.row_of(static_cast<std::size_t>(hi)) < 0) {
+              const std::size_t f = static_cast<std::size_t>(hi);
+              const float w = fraction[ax][f];
+              if (w > 0) {
+                const double qu = ghost(x[i], phi[id], phi[f], opt.theta_min);
+                const double ql = x[i];
+                u[ax][f] = static_cast<float>(u[ax][f] - (qu - ql));
+                valid[ax][f] = w >= opt.min_valid_fraction ? 1 : 0;
+              }
+            }
           }
         }
-        // The face of the upper neighbour hi (between id and hi), when hi is not liquid.
-        const long hi = neighbour_cell(topo, blk, c, axis, 1);
-        if (hi >= 0 && ws.row_of_cell[static_cast<std::size_t>(hi)] < 0) {
-          const std::size_t f = static_cast<std::size_t>(hi);
-          const float w = fraction[ax][f];
-          if (w > 0) {
-            const double qu = ghost(x[i], phi[id], phi[f], opt.theta_min);
-            const double ql = x[i];
-            u[ax][f] = static_cast<float>(u[ax][f] - (qu - ql));
-            valid[ax][f] = w >= opt.min_valid_fraction ? 1 : 0;
-          }
-        }
-      }
     }
   });
   return res;

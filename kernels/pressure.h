@@ -19,6 +19,7 @@
 #pragma once
 
 #include <array>
+#include <bit>
 #include <cstdint>
 #include <vector>
 
@@ -58,13 +59,22 @@ using FaceFlags = std::array<std::vector<uint8_t>, 3>;
 // Reusable buffers (allocated on first use, kept between steps).
 struct PressureWorkspace {
   std::size_t n = 0;                 // unknowns (liquid cells)
-  std::vector<double> diag, off;     // the matrix, double (CG's products); off: 6 per row
-  std::vector<int32_t> nbr;          // 6 per row (-x,+x,-y,+y,-z,+z), -1: none
-  std::vector<int32_t> row_of_cell;  // cell -> row, -1 outside the liquid
+  std::vector<double> diag;          // the matrix's diagonal, double (CG's products); its
+                                     // couplings (-w, exact in float) and neighbour rows are
+                                     // the multigrid's fine level: multigrid.fine().off / nbr
+  std::vector<uint64_t> liquid;      // 8 words per block: bit l of word w = cell w * 64 + l is liquid
+  std::vector<int32_t> word_row;     // 8 per block: the row of the word's first liquid cell
+  std::vector<uint32_t> block_row;   // num_blocks + 1: the first row of each block
   std::vector<int64_t> row_cell;     // row -> cell
   std::vector<double> rhs, x, r, z, p, Ap;
   StencilMultigrid multigrid;        // the preconditioner: a float copy of the matrix and its coarse levels
   std::size_t memory_bytes() const;
+  // The row of a cell, -1 outside the liquid.
+  int32_t row_of(std::size_t cell) const {
+    const std::size_t w = cell >> 6;
+    const uint64_t m = liquid[w], bit = uint64_t{1} << (cell & 63);
+    return m & bit ? word_row[w] + std::popcount(m & (bit - 1)) : -1;
+  }
 };
 // Projects u (in place) to be divergence-free on the liquid cells. Writes q for every
 // cell (0 outside the liquid) into `pressure` and marks in `valid` the faces whose

@@ -86,6 +86,15 @@ void StencilMultigrid::Level::resize(std::size_t rows, bool threaded) {
   });
 }
 
+void StencilMultigrid::Level::resize_unfilled(std::size_t rows) {
+  n = rows;
+  diag.resize(n);
+  off.resize(6 * n);
+  nbr.resize(6 * n);
+  coord.resize(n);
+  group.resize(n);
+}
+
 StencilMultigrid::Level& StencilMultigrid::fine() {
   if (levels_.empty()) levels_.emplace_back();
   return levels_[0];

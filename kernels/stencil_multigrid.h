@@ -60,6 +60,9 @@ class StencilMultigrid {
     // Sizes the row arrays for n rows (diag = off = 0, nbr = -1, group = 0), filled in
     // parallel when `threaded`.
     void resize(std::size_t rows, bool threaded = false);
+    // Sizes the row arrays for n rows without writing them: for a caller that writes
+    // every entry of diag, off, nbr, coord and group itself (kernels/pressure.cpp).
+    void resize_unfilled(std::size_t rows);
   };
 
   struct Options {
