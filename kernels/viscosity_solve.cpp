@@ -10,6 +10,7 @@
 
 #include "kernels/det_sum.h"
 #include "kernels/error.h"
+#include "kernels/parallel_phases.h"
 
 namespace decant::kernels {
 namespace {
@@ -551,22 +552,24 @@ void ViscositySystem::build_dense(bool threaded) {
   });
 }
 
-void ViscositySystem::dense_strains(const std::vector<double>& v, bool threaded) {
-  for_range(nwork_, 1024, threaded, [&](std::size_t w0, std::size_t w1) {
-    for (std::size_t w = w0; w < w1; ++w) {
-      const int32_t* R = &wrow_[12 * w];
-      const float* C = &wcoef_[10 * w];
-      double* T = &tw_[6 * w];
-      auto V = [&](int j) { return v[static_cast<std::size_t>(R[j])]; };
-      // strains(), term for term (V(j) is X at that face: v on unknowns, 0 elsewhere).
-      const double wc = C[0];
-      for (int a = 0; a < 3; ++a) T[a] = wc * (V(3 + a) - V(a));
-      for (int p = 0; p < 3; ++p) {
-        const double we = C[1 + p];
-        T[3 + p] = we == 0 ? 0.0 : we * (C[4 + p] * (V(kAlpha[p]) - V(6 + 2 * p)) + C[7 + p] * (V(kBeta[p]) - V(7 + 2 * p)));
-      }
+inline void ViscositySystem::dense_strains_range(const double* v, std::size_t w0, std::size_t w1) {
+  for (std::size_t w = w0; w < w1; ++w) {
+    const int32_t* R = &wrow_[12 * w];
+    const float* C = &wcoef_[10 * w];
+    double* T = &tw_[6 * w];
+    auto V = [&](int j) { return v[static_cast<std::size_t>(R[j])]; };
+    // strains(), term for term (V(j) is X at that face: v on unknowns, 0 elsewhere).
+    const double wc = C[0];
+    for (int a = 0; a < 3; ++a) T[a] = wc * (V(3 + a) - V(a));
+    for (int p = 0; p < 3; ++p) {
+      const double we = C[1 + p];
+      T[3 + p] = we == 0 ? 0.0 : we * (C[4 + p] * (V(kAlpha[p]) - V(6 + 2 * p)) + C[7 + p] * (V(kBeta[p]) - V(7 + 2 * p)));
     }
-  });
+  }
+}
+
+void ViscositySystem::dense_strains(const std::vector<double>& v, bool threaded) {
+  for_range(nwork_, 1024, threaded, [&](std::size_t w0, std::size_t w1) { dense_strains_range(v.data(), w0, w1); });
 }
 
 void ViscositySystem::dense_dirichlet(const FaceArrays& values, std::vector<double>& y, bool threaded) {
@@ -905,6 +908,66 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
         return S.r_[i] * S.z_[i];
       });
     };
+    if (dense && !mg) {
+      // Jacobi on the dense stencils: the whole PCG as one run_phases region
+      // (kernels/parallel_phases.h), four phases per iteration (strains of p; K p + M p
+      // and p.Ap; x, r, |r|^2, z and r.z in one pass; the new p) instead of five parallel
+      // loops, each with its fork/join and det_sum's allocation. The same values in the same
+      // order: each sum is det_sum's (fixed 4096-term chunks, chunk sums in chunk order),
+      // so the result is bitwise the loop version below (test DenseProductIsBitwiseTheGridProduct).
+      const std::size_t nch = (n + kDetSumChunk - 1) / kDetSumChunk;
+      std::vector<double> part_rr(nch), part_rz(nch);
+      // x += alpha p, r -= alpha q (alpha != 0), then z = r / diag: |r|^2 and r.z over
+      // det_sum's chunks.
+      auto update = [&](PhaseTeam& team, double alpha, bool move) {
+        team.run(nch, [&](std::size_t c) {
+          double srr = 0, srz = 0;
+          const std::size_t e = (c + 1) * kDetSumChunk < n ? (c + 1) * kDetSumChunk : n;
+          for (std::size_t i = c * kDetSumChunk; i < e; ++i) {
+            if (move) {
+              S.x_[i] += alpha * S.p_[i];
+              S.r_[i] -= alpha * S.q_[i];
+            }
+            srr += S.r_[i] * S.r_[i];
+            S.z_[i] = S.r_[i] / S.diag_[i];
+            srz += S.r_[i] * S.z_[i];
+          }
+          part_rr[c] = srr;
+          part_rz[c] = srz;
+        });
+        double rr = 0, rz = 0;
+        for (std::size_t c = 0; c < nch; ++c) {
+          rr += part_rr[c];
+          rz += part_rz[c];
+        }
+        return std::make_pair(rr, rz);
+      };
+      run_phases(threaded, [&](PhaseTeam& team) {
+        double rz = update(team, 0.0, false).second;
+        team.for_chunks(n, 4096, [&](std::size_t r0, std::size_t r1) {
+          for (std::size_t r = r0; r < r1; ++r) S.p_[r] = S.z_[r];
+        });
+        while (it < opt.max_iterations) {
+          team.for_chunks(S.nwork_, 1024, [&](std::size_t w0, std::size_t w1) { S.dense_strains_range(S.p_.data(), w0, w1); });
+          const double pAp = team.sum(n, [&](std::size_t r) {
+            S.q_[r] = S.dense_row(r);
+            S.q_[r] += S.mass_[r] * S.p_[r];
+            return S.p_[r] * S.q_[r];
+          });
+          if (!(pAp > 0)) break;
+          const double alpha = rz / pAp;
+          ++it;
+          const auto [rr, rz_new] = update(team, alpha, true);
+          rnorm = std::sqrt(rr);
+          if (rnorm <= opt.tolerance * bnorm) break;
+          const double beta = rz_new / rz;
+          rz = rz_new;
+          team.for_chunks(n, 4096, [&](std::size_t r0, std::size_t r1) {
+            for (std::size_t r = r0; r < r1; ++r) S.p_[r] = S.z_[r] + beta * S.p_[r];
+          });
+        }
+      });
+    } else {
     double rz = precondition_dot();
     for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
       for (std::size_t r = r0; r < r1; ++r) {
@@ -939,6 +1002,7 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
           if (!dense) S.X_[S.row_axis_[r]][S.row_loc_[r]] = S.p_[r];
         }
       });
+    }
     }
   }
   res.iterations = it;

@@ -169,6 +169,7 @@ class ViscositySystem {
   // returning v . y. Same arithmetic as strains() + gather_with_mass_dot() on X = v.
   void build_dense(bool threaded);
   void dense_strains(const std::vector<double>& v, bool threaded);
+  void dense_strains_range(const double* v, std::size_t w0, std::size_t w1);
   double dense_gather_with_mass_dot(const std::vector<double>& v, std::vector<double>& y, bool threaded);
   // apply_dirichlet on the dense stencils (the Dirichlet faces each stressed cell reads,
   // wdmask_): bitwise apply_dirichlet, without the grid's per-cell passes.
