@@ -429,12 +429,40 @@ void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins&
           float* da = win + static_cast<std::size_t>(3 + a) * W::N;
           const float va = v[a];
           const int l0 = W::index(base[0], base[1], base[2]);
+#if defined(__SSE2__)
+          // The 8 corners as two vectors of 4 (dx = 0, 1; lanes (dy, dz) = 00, 01, 10, 11: two
+          // pairs of neighbouring floats each), loaded and stored in 8-byte halves: every
+          // address still takes this particle's w v and w once, after the previous particle's,
+          // with w = (wx wy) wz: the same floats as the scalar loop below. Dam break 105k,
+          // 1 thread pinned, decant_engine_bench BM_ParticlesToGrid: 6.01 -> 3.92 ms (two
+          // builds run 40 minutes apart); the engine's node against 6f68266 in one lock hold
+          // (3 pairs): 6.10 against 7.30 ms.
+          const __m128 wyv = _mm_setr_ps(wy[0], wy[0], wy[1], wy[1]);
+          const __m128 wzv = _mm_setr_ps(wz[0], wz[1], wz[0], wz[1]);
+          const __m128 vav = _mm_set1_ps(va);
+          for (int dx = 0; dx < 2; ++dx) {
+            const __m128 w = _mm_mul_ps(_mm_mul_ps(_mm_set1_ps(wx[dx]), wyv), wzv);
+            float* n0 = na + l0 + W::corner(4 * dx);
+            float* d0 = da + l0 + W::corner(4 * dx);
+            __m128 nv = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(n0));
+            nv = _mm_loadh_pi(nv, reinterpret_cast<const __m64*>(n0 + W::D));
+            __m128 dv = _mm_loadl_pi(_mm_setzero_ps(), reinterpret_cast<const __m64*>(d0));
+            dv = _mm_loadh_pi(dv, reinterpret_cast<const __m64*>(d0 + W::D));
+            nv = _mm_add_ps(nv, _mm_mul_ps(w, vav));
+            dv = _mm_add_ps(dv, w);
+            _mm_storel_pi(reinterpret_cast<__m64*>(n0), nv);
+            _mm_storeh_pi(reinterpret_cast<__m64*>(n0 + W::D), nv);
+            _mm_storel_pi(reinterpret_cast<__m64*>(d0), dv);
+            _mm_storeh_pi(reinterpret_cast<__m64*>(d0 + W::D), dv);
+          }
+#else
           for (int c = 0; c < 8; ++c) {
             const int l = l0 + W::corner(c);
             const float w = wx[c >> 2] * wy[(c >> 1) & 1] * wz[c & 1];
             na[l] += w * va;
             da[l] += w;
           }
+#endif
         }
       }
     }
