@@ -74,3 +74,28 @@ TEST(Cli, BenchDambreakReportsViscosity) {
   EXPECT_EQ(field(f, "first_escape_step"), -1);
   EXPECT_GE(field(f, "max_cfl"), 0);
 }
+
+// `decant bench dambreak` prints the particles' state hash (FNV-1a over positions and
+// velocities): the engine is bitwise deterministic across thread counts (issue 3), so 1 and
+// 2 threads must print the same 16 hex digits, and a different step count a different one
+// (the hash covers the state, not just the configuration). Voxel 0.08 m, 3 and 4 steps.
+TEST(Cli, BenchDambreakStateHashIsThreadIndependent) {
+  auto hash = [](const std::string& out) {
+    const std::string key = "\"state_hash\":\"";
+    const std::size_t at = out.find(key);
+    EXPECT_NE(at, std::string::npos) << "state_hash missing from:\n" << out;
+    return at == std::string::npos ? std::string() : out.substr(at + key.size(), 16);
+  };
+  const std::string args = " --quiet bench dambreak --voxel 0.08 --viscosity 0 --json --steps ";
+  auto one = run_decant("--threads 1" + args + "3");
+  auto two = run_decant("--threads 2" + args + "3");
+  auto later = run_decant("--threads 2" + args + "4");
+  ASSERT_EQ(one.code, 0) << one.out;
+  ASSERT_EQ(two.code, 0) << two.out;
+  ASSERT_EQ(later.code, 0) << later.out;
+  const std::string h1 = hash(one.out);
+  EXPECT_EQ(h1.size(), 16u);
+  EXPECT_EQ(h1.find_first_not_of("0123456789abcdef"), std::string::npos) << h1;
+  EXPECT_EQ(h1, hash(two.out));
+  EXPECT_NE(h1, hash(later.out));
+}
