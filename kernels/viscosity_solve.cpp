@@ -6,6 +6,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "kernels/det_sum.h"
@@ -64,6 +65,49 @@ inline long compact(const std::vector<int32_t>& slot, long global) {
   return s < 0 ? -1 : static_cast<long>(s) * kBlockVoxels + (global % kBlockVoxels);
 }
 
+// A set of cells of one block as 8 words: word x holds bit 8 y + z of cell (x, y, z), so
+// a cell's bit is its local_index. The set-up's steps 3-5 visit only the cells such masks
+// name (the cells near the liquid, dilated by each step's stencil) instead of all 512.
+using CellMask = std::array<uint64_t, 8>;
+constexpr CellMask kNoCells{};
+constexpr CellMask kAllCells{~0ull, ~0ull, ~0ull, ~0ull, ~0ull, ~0ull, ~0ull, ~0ull};
+constexpr uint64_t kZ0 = 0x0101010101010101ull, kZ7 = 0x8080808080808080ull;  // cells at z = 0 / z = 7
+// The cells whose neighbour one step down `axis` is in m (this block) or in lo (the block
+// below along axis; kNoCells if there is none).
+inline CellMask from_below(const CellMask& m, const CellMask& lo, int axis) {
+  CellMask r;
+  for (int x = 0; x < 8; ++x) {
+    const std::size_t ux = static_cast<std::size_t>(x);
+    if (axis == 0) r[ux] = x > 0 ? m[ux - 1] : lo[7];
+    else if (axis == 1) r[ux] = (m[ux] << 8) | (lo[ux] >> 56);
+    else r[ux] = ((m[ux] << 1) & ~kZ0) | ((lo[ux] >> 7) & kZ0);
+  }
+  return r;
+}
+// The cells whose neighbour one step up `axis` is in m or in hi (the block above).
+inline CellMask from_above(const CellMask& m, const CellMask& hi, int axis) {
+  CellMask r;
+  for (int x = 0; x < 8; ++x) {
+    const std::size_t ux = static_cast<std::size_t>(x);
+    if (axis == 0) r[ux] = x < 7 ? m[ux + 1] : hi[0];
+    else if (axis == 1) r[ux] = (m[ux] >> 8) | (hi[ux] << 56);
+    else r[ux] = ((m[ux] >> 1) & ~kZ7) | ((hi[ux] << 7) & kZ7);
+  }
+  return r;
+}
+inline CellMask operator|(const CellMask& a, const CellMask& b) {
+  CellMask r;
+  for (std::size_t x = 0; x < 8; ++x) r[x] = a[x] | b[x];
+  return r;
+}
+// f(l) for every cell l of the mask, in increasing l (the order of the full loops).
+template <class F>
+inline void for_each_cell(const CellMask& m, F&& f) {
+  for (int x = 0; x < 8; ++x)
+    for (uint64_t w = m[static_cast<std::size_t>(x)]; w != 0; w &= w - 1) f(x * 64 + std::countr_zero(w));
+}
+inline void add_cell(CellMask& m, int l) { m[static_cast<std::size_t>(l >> 6)] |= 1ull << (l & 63); }
+
 }  // namespace
 
 long ViscositySystem::loc(long global) const { return compact(slot_, global); }
@@ -79,7 +123,7 @@ std::size_t ViscositySystem::memory_bytes() const {
        (mass_.capacity() + diag_.capacity() + x_.capacity() + r_.capacity() + z_.capacity() + p_.capacity() +
         q_.capacity() + b_.capacity()) * 8;
   for (std::size_t a = 0; a < 3; ++a) s += row_of_[a].capacity() * 4;
-  for (std::size_t a = 0; a < 3; ++a) s += prev_delta_[a].capacity() * 4;
+  s += prev_delta_.capacity() * 4 + prev_key_.capacity() * 2 + (prev_start_.capacity() + row_start_.capacity()) * 4;
   s += prev_slot_of_.capacity() * sizeof(prev_slot_of_[0]);
   s += (work_of_.capacity() + wrow_.capacity() + wcoef_.capacity() + rwork_.capacity() + rcoef_.capacity()) * 4 +
        tw_.capacity() * 8 + wdmask_.capacity() * 2 + wstart_.capacity() * sizeof(std::size_t);
@@ -181,6 +225,8 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
   // Per slot: every cell at least `far` from the liquid (most relevant blocks of a pour:
   // the one-block margin around the liquid's blocks).
   std::vector<uint8_t> far_blk(nr, 0);
+  // Per slot: the cells not at least `far` from the liquid (phi_eff < far or NaN).
+  std::vector<CellMask> near_cells(nr);
   // 2. The liquid level set extended one cell into the solid: a solid cell takes the
   // smallest phi of its non-solid face neighbours (so wall edges count as liquid).
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
@@ -200,34 +246,38 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
         }
         phi_eff_[i] = v;
         all_far = all_far && v >= far;
+        if (!(v >= far)) add_cell(near_cells[k], l);
       }
       far_blk[k] = all_far ? 1 : 0;
     }
   });
   auto pe = [&](long i) { return i >= 0 ? static_cast<double>(phi_eff_[static_cast<std::size_t>(i)]) : h; };
-  // A slot whose neighbour at slot_nbr_ index d is absent or a far block.
-  auto far_at = [&](std::size_t k, int d) {
-    const int32_t sn = slot_nbr_[k * 27 + static_cast<std::size_t>(d)];
-    return sn < 0 || far_blk[static_cast<std::size_t>(sn)] != 0;
-  };
   // 3. Stress weights of cells and edges, wall distance fractions, work slots.
   std::vector<uint8_t> work(nr, 0);
-  // Per cell: clear of the liquid and without stress (phi_eff >= far, wc = we = 0): a
-  // face can be an unknown only beside such a cell's opposite (step 4).
-  std::vector<uint8_t> clear(ncr, 0);
+  // A cell is clear when it is clear of the liquid and without stress (phi_eff >= far,
+  // wc = we = 0): a face can be an unknown only beside a cell that is not (step 4).
   // Per slot: every cell clear (no unknown face in the slot unless a face neighbour has
   // a cell that is not, step 4).
   std::vector<uint8_t> all_clear(nr, 0);
+  // Per slot: the cells that are not clear (step 4 dilates them by its stencil).
+  std::vector<CellMask> busy_cells(nr);
+  // The mask of a neighbouring slot (slot_nbr_ index d), no cells if there is none.
+  auto nbr_mask = [&](const std::vector<CellMask>& masks, std::size_t k, int d) -> const CellMask& {
+    const int32_t sn = slot_nbr_[k * 27 + static_cast<std::size_t>(d)];
+    return sn < 0 ? kNoCells : masks[static_cast<std::size_t>(sn)];
+  };
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
       const std::size_t b = rel_blocks_[k];
-      // A far block whose lower neighbours (the other three cells of its edges: -x, -y,
-      // -z, -x-y, -x-z, -y-z at slot_nbr_ 4, 10, 12, 1, 3, 9) are far too has no liquid
-      // fraction and no stress in any cell or edge: the values the per-cell path below
-      // writes there (wc = 2 k mu 0 = 0 for mu >= 0, we = 0, 1/theta = 1), at memset speed.
-      // Cup pour, 2 threads: the set-up's step 3 took 1.8 ms of a 10.3 ms solve.
-      if (opt.skip_far_cells && far_blk[k] && far_at(k, 4) && far_at(k, 10) && far_at(k, 12) && far_at(k, 1) &&
-          far_at(k, 3) && far_at(k, 9)) {
+      // Only a cell with a near cell among itself and its lower neighbours (the other three
+      // cells of its edges: -x, -y, -z, -x-y, -x-z, -y-z, slots at slot_nbr_ 4, 10, 12, 1, 3,
+      // 9 across the block's faces) can have a liquid fraction or stress; every other cell
+      // takes the values the per-cell path below writes there (wc = 2 k mu 0 = 0 for mu >=
+      // 0, we = 0, 1/theta = 1, clear), at memset speed. Cup pour, 2 threads: the per-cell
+      // walk over every cell of the blocks that are not far took 4.5% of the pass's CPU
+      // (perf, 700 steps), most of it on cells of air.
+      CellMask cells = kAllCells;  // the full path (skip_far_cells off): every cell
+      if (opt.skip_far_cells) {
         const auto o = static_cast<std::ptrdiff_t>(k * kNc), e = o + static_cast<std::ptrdiff_t>(kNc);
         std::fill(wc_.begin() + o, wc_.begin() + e, 0.0f);
         for (std::size_t pk = 0; pk < 3; ++pk) {
@@ -235,14 +285,17 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           std::fill(ca_[pk].begin() + o, ca_[pk].begin() + e, 1.0f);
           std::fill(cb_[pk].begin() + o, cb_[pk].begin() + e, 1.0f);
         }
-        std::fill(clear.begin() + o, clear.begin() + e, uint8_t{1});
-        work[k] = 0;
-        work_count_[k] = 0;
-        all_clear[k] = 1;
-        continue;
+        const CellMask& m = near_cells[k];
+        const CellMask &mx = nbr_mask(near_cells, k, 4), &my = nbr_mask(near_cells, k, 10),
+                       &mz = nbr_mask(near_cells, k, 12);
+        const CellMask ym = from_below(m, my, 1), zm = from_below(m, mz, 2);
+        cells = m | from_below(m, mx, 0) | ym | zm |
+                from_below(ym, from_below(mx, nbr_mask(near_cells, k, 1), 1), 0) |   // -x-y
+                from_below(zm, from_below(mx, nbr_mask(near_cells, k, 3), 2), 0) |   // -x-z
+                from_below(zm, from_below(my, nbr_mask(near_cells, k, 9), 2), 1);    // -y-z
       }
       bool any = false;
-      for (int l = 0; l < kBlockVoxels; ++l) {
+      for_each_cell(cells, [&](int l) {
         const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
         const int lcs[3] = {lc.x, lc.y, lc.z};
@@ -305,19 +358,21 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           cb_[pk][i] = static_cast<float>(1.0 / tb);
           any = any || we_[pk][i] > 0;
         }
-      }
+      });
       work[k] = any ? 1 : 0;
       // The cells with a nonzero weight, the only ones whose strains are not 0: a block near
       // the liquid is mostly air, and strains() runs every PCG iteration (bottle pour at
       // 27k particles: ~4k liquid cells among ~50k cells of the relevant blocks).
       uint32_t nw = 0;
       bool every_clear = true;
-      for (int l = 0; l < kBlockVoxels; ++l) {
+      CellMask busy{};
+      for_each_cell(cells, [&](int l) {  // the other cells are clear, without stress
         const std::size_t i = k * kNc + static_cast<std::size_t>(l);
         const bool stressed = wc_[i] > 0 || we_[0][i] > 0 || we_[1][i] > 0 || we_[2][i] > 0;
-        clear[i] = !stressed && phi_eff_[i] >= far ? 1 : 0;
-        every_clear = every_clear && clear[i];
-        if (!stressed) continue;
+        const bool clear = !stressed && phi_eff_[i] >= far;
+        every_clear = every_clear && clear;
+        if (!clear) add_cell(busy, l);
+        if (!stressed) return;
         // The strains' neighbours, looked up once here instead of in every PCG iteration.
         const Int3 lc = local_coord(l);
         const std::size_t w = k * kNc + nw;
@@ -326,9 +381,10 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           work_nbr_[6 * w + 3 + static_cast<std::size_t>(a)] = static_cast<int32_t>(step_slot(slot_nbr_, k, lc, a, -1));
         }
         work_cells_[k * kNc + nw++] = static_cast<uint16_t>(l);
-      }
+      });
       work_count_[k] = nw;
       all_clear[k] = every_clear ? 1 : 0;
+      busy_cells[k] = busy;
     }
   });
   work_slots_.clear();
@@ -342,9 +398,10 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       for (std::size_t k = k0; k < k1; ++k) {
         if (far_blk[k]) continue;  // no cell at phi_eff <= -h/2
         const std::size_t b = rel_blocks_[k];
-        for (int l = 0; l < kBlockVoxels; ++l) {
+        // Cells at phi_eff <= -h/2 are near cells: the same cells in the same order.
+        for_each_cell(opt.skip_far_cells ? near_cells[k] : kAllCells, [&](int l) {
           const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
-          if (!(phi_eff_[i] <= -0.5 * h)) continue;
+          if (!(phi_eff_[i] <= -0.5 * h)) return;
           const Int3 lc = local_coord(l);
           for (int a = 0; a < 3; ++a) {
             const long lo = step_slot(slot_nbr_, k, lc, a, -1);
@@ -352,7 +409,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
             wsum[k] += (*prm.weight)[static_cast<std::size_t>(a)][c];
             wcount[k] += 1;
           }
-        }
+        });
       }
     });
     double sw = 0, sc = 0;
@@ -365,9 +422,12 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
   // 4. Unknowns: open faces with liquid mass or a stressed control volume beside them,
   // numbered by block, voxel, axis.
   std::vector<uint32_t> count(nr + 1, 0);
+  // Per slot: the cells with an unknown face (step 5 numbers their faces).
+  std::vector<CellMask> unknown_cells(nr);
   for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
     for (std::size_t k = k0; k < k1; ++k) {
       uint32_t n = 0;
+      CellMask found{};
       // The per-cell test below at block scale: a face of this slot reads cells of the
       // slot and of its face neighbours only (i - e_a, i + e_b).
       auto clear_at = [&](int d) {
@@ -379,15 +439,21 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
         count[k + 1] = 0;
         continue;
       }
-      for (int l = 0; l < kBlockVoxels; ++l) {
+      // A face (i, a) is an unknown only through a liquid fraction or stress at i, at i -
+      // e_a or at i + e_b (the tests below): none of them where the cell and its six
+      // neighbours are clear (a cell outside the relevant blocks counts as clear: pe = h,
+      // no weights). So only the busy cells dilated by the 6-neighbourhood (across the
+      // block's faces: slots at slot_nbr_ 4, 22, 10, 16, 12, 14) take the test.
+      CellMask cells = kAllCells;
+      if (opt.skip_far_cells) {
+        const CellMask& m = busy_cells[k];
+        cells = m | from_below(m, nbr_mask(busy_cells, k, 4), 0) | from_above(m, nbr_mask(busy_cells, k, 22), 0) |
+                from_below(m, nbr_mask(busy_cells, k, 10), 1) | from_above(m, nbr_mask(busy_cells, k, 16), 1) |
+                from_below(m, nbr_mask(busy_cells, k, 12), 2) | from_above(m, nbr_mask(busy_cells, k, 14), 2);
+      }
+      for_each_cell(cells, [&](int l) {
         const std::size_t i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
-        // A face (i, a) is an unknown only through a liquid fraction or stress at i, at
-        // i - e_a or at i + e_b (the tests below): none of them where the cell and its six
-        // neighbours are clear (inside the block: cells on its faces take the full path).
-        if (opt.skip_far_cells && lc.x > 0 && lc.x < 7 && lc.y > 0 && lc.y < 7 && lc.z > 0 && lc.z < 7 && clear[i] &&
-            clear[i - 64] && clear[i + 64] && clear[i - 8] && clear[i + 8] && clear[i - 1] && clear[i + 1])
-          continue;
         for (int a = 0; a < 3; ++a) {
           const std::size_t ax = static_cast<std::size_t>(a);
           if (kind_[ax][i] == 1) continue;
@@ -403,14 +469,17 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           if (unknown) {
             kind_[ax][i] = 2;
             ++n;
+            add_cell(found, l);
           }
         }
-      }
+      });
+      unknown_cells[k] = found;
       count[k + 1] = n;
     }
   });
   for (std::size_t k = 0; k < nr; ++k) count[k + 1] += count[k];
   const std::size_t n = count[nr];
+  row_start_ = count;
   row_axis_.resize(n);
   row_cell_.resize(n);
   row_loc_.resize(n);
@@ -422,7 +491,8 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
       const std::size_t b = rel_blocks_[k];
       std::size_t r = count[k];
       if (r == count[k + 1]) continue;  // no unknown in this slot
-      for (int l = 0; l < kBlockVoxels; ++l) {
+      // The cells step 4 found an unknown face in, in increasing order: the same rows.
+      for_each_cell(opt.skip_far_cells ? unknown_cells[k] : kAllCells, [&](int l) {
         const std::size_t c = b * kNc + static_cast<std::size_t>(l), i = k * kNc + static_cast<std::size_t>(l);
         const Int3 lc = local_coord(l);
         for (int a = 0; a < 3; ++a) {
@@ -455,7 +525,7 @@ void ViscositySystem::build(const SparseTopology& topo, const ViscosityParams& p
           diag_[r] = d;
           ++r;
         }
-      }
+      });
     }
   });
   if (opt.dense_product) build_dense(threaded);
@@ -860,13 +930,28 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
       const double us = u[S.row_axis_[r]][S.row_cell_[r]];
       S.x_[r] = us;
       S.b_[r] = S.mass_[r] * us - S.q_[r];
-      if (warm) {
-        const std::size_t i = S.row_loc_[r], k = i / kNc;
-        const int32_t ps = prev_slot[k];
-        if (ps >= 0) S.x_[r] += warm_scale * S.prev_delta_[S.row_axis_[r]][static_cast<std::size_t>(ps) * kNc + i % kNc];
-      }
     }
   });
+  if (warm) {
+    // Rows of a slot and the last solve's rows of its block are both in (voxel, axis)
+    // order: one merge per slot finds each face's last change (0 where the face was not an
+    // unknown then, as the per-face array this replaces held; cup pour: its fill of every
+    // face of the relevant blocks and the scatter were ~0.13 ms per solve).
+    for_range(nr, 2, threaded, [&](std::size_t k0, std::size_t k1) {
+      for (std::size_t k = k0; k < k1; ++k) {
+        const int32_t ps = prev_slot[k];
+        if (ps < 0) continue;
+        std::size_t q = S.prev_start_[static_cast<std::size_t>(ps)];
+        const std::size_t qe = S.prev_start_[static_cast<std::size_t>(ps) + 1];
+        for (std::size_t r = S.row_start_[k]; r < S.row_start_[k + 1]; ++r) {
+          const uint32_t key = (S.row_loc_[r] % kNc) * 3 + S.row_axis_[r];
+          while (q < qe && S.prev_key_[q] < key) ++q;
+          const float d = q < qe && S.prev_key_[q] == key ? S.prev_delta_[q] : 0.0f;
+          S.x_[r] += warm_scale * d;
+        }
+      }
+    });
+  }
   if (dense) {  // q = A x0: apply(with_mass) on the dense stencils (bitwise the same)
     S.dense_strains(S.x_, threaded);
     S.dense_gather_with_mass_dot(S.x_, S.q_, threaded);
@@ -1008,12 +1093,15 @@ ViscosityResult solve_viscosity(const SparseTopology& topo, const ViscosityParam
   res.iterations = it;
   res.residual = bnorm > 0 ? rnorm / bnorm : 0.0;
   if (opt.warm_start) {  // this solve's viscous change, for the next one
-    for (std::size_t a = 0; a < 3; ++a) S.prev_delta_[a].assign(nr * kNc, 0.0f);
+    S.prev_delta_.resize(n);
+    S.prev_key_.resize(n);
     for_range(n, 4096, threaded, [&](std::size_t r0, std::size_t r1) {
-      for (std::size_t r = r0; r < r1; ++r)
-        S.prev_delta_[S.row_axis_[r]][S.row_loc_[r]] =
-            static_cast<float>(S.x_[r] - static_cast<double>(u[S.row_axis_[r]][S.row_cell_[r]]));
+      for (std::size_t r = r0; r < r1; ++r) {
+        S.prev_delta_[r] = static_cast<float>(S.x_[r] - static_cast<double>(u[S.row_axis_[r]][S.row_cell_[r]]));
+        S.prev_key_[r] = static_cast<uint16_t>((S.row_loc_[r] % kNc) * 3 + S.row_axis_[r]);
+      }
     });
+    S.prev_start_ = S.row_start_;
     S.prev_slot_of_.resize(nr);
     for (std::size_t k = 0; k < nr; ++k) S.prev_slot_of_[k] = {block_key(S.rel_blocks_[k]), static_cast<int32_t>(k)};
     std::sort(S.prev_slot_of_.begin(), S.prev_slot_of_.end());

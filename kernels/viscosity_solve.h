@@ -211,12 +211,17 @@ class ViscositySystem {
   std::vector<std::size_t> wstart_;         // per slot: its first work cell
   std::size_t nwork_ = 0;
   bool grid_ready_ = false;
-  // Warm start (ViscosityOptions::warm_start): the last solve's u** - u* per compact face,
-  // its blocks (key of the block coordinate -> slot, sorted) and its dt.
-  std::array<std::vector<float>, 3> prev_delta_;
+  // Warm start (ViscosityOptions::warm_start): the last solve's u** - u* per row, each
+  // row's key in its block (3 local index + axis, increasing within a slot), its slots'
+  // first rows (row_start_ of that solve), its blocks (key of the block coordinate -> slot,
+  // sorted) and its dt.
+  std::vector<float> prev_delta_;
+  std::vector<uint16_t> prev_key_;
+  std::vector<uint32_t> prev_start_;
   std::vector<std::pair<uint64_t, int32_t>> prev_slot_of_;
   double prev_dt_ = 0;
   std::vector<uint8_t> row_axis_;
+  std::vector<uint32_t> row_start_;         // per slot (nr + 1): its first row
   std::vector<uint32_t> row_cell_, row_loc_;  // global and compact cell of each unknown
   std::vector<int32_t> row_nbr_;            // 3 per row (compact): cell - e_a, cell + e_b1, cell + e_b2
   std::array<std::vector<int32_t>, 3> row_of_;  // per face (compact): its row, -1 if not an unknown

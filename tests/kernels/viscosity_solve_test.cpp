@@ -329,7 +329,16 @@ TEST(ViscositySolve, DeterministicAcrossThreadCounts) {
 // threshold, whose z-edges (four cells in the layer) carry liquid fraction 0.1. A
 // threshold set too low (e.g. 0.3 h) skips those edges and changes the result; the ball's
 // cells alone never put four cells of an edge in that band.
+// The skip visits only the cells of per-block masks (near cells dilated by each step's
+// stencil across block faces): the rows (axis, cell, order), masses and diagonal are
+// compared too, so a mask missing a cell on a block face shows as a missing unknown.
 TEST(ViscositySolve, SkippingCellsClearOfTheLiquidIsBitwiseTheFullSetUp) {
+  struct SetUp {
+    ViscosityResult r;
+    FaceArrays u;
+    std::vector<double> mass, diag;
+    std::vector<std::pair<int, std::size_t>> rows;
+  };
   auto run = [](bool skip, ViscosityPreconditioner pre) {
     SolidSet walls;
     walls.walls = {true, Eigen::Vector3d(-1, -1, -0.31), Eigen::Vector3d(1, 1, 1)};
@@ -344,16 +353,24 @@ TEST(ViscositySolve, SkippingCellsClearOfTheLiquidIsBitwiseTheFullSetUp) {
     ViscosityOptions o;
     o.preconditioner = pre;
     o.skip_far_cells = skip;
-    const ViscosityResult r = solve_viscosity(g.topo, {g.h, 0.01, 1000.0, 5.0, {}}, g.phi, g.fraction, g.u_solid, g.u, o, s);
-    return std::make_pair(r, g.u);
+    SetUp out;
+    out.r = solve_viscosity(g.topo, {g.h, 0.01, 1000.0, 5.0, {}}, g.phi, g.fraction, g.u_solid, g.u, o, s);
+    out.u = g.u;
+    out.mass = s.mass();
+    out.diag = s.diagonal();
+    for (std::size_t r = 0; r < s.unknowns(); ++r) out.rows.emplace_back(s.row_axis(r), s.row_cell(r));
+    return out;
   };
   for (ViscosityPreconditioner pre : {ViscosityPreconditioner::kJacobi, ViscosityPreconditioner::kMultigrid}) {
-    const auto a = run(true, pre), b = run(false, pre);
-    EXPECT_GT(a.first.unknowns, 1000u);
-    EXPECT_EQ(a.first.unknowns, b.first.unknowns);
-    EXPECT_EQ(a.first.iterations, b.first.iterations);
-    EXPECT_EQ(a.first.residual, b.first.residual);
-    for (int k = 0; k < 3; ++k) EXPECT_EQ(a.second[static_cast<std::size_t>(k)], b.second[static_cast<std::size_t>(k)]);
+    const SetUp a = run(true, pre), b = run(false, pre);
+    EXPECT_GT(a.r.unknowns, 1000u);
+    EXPECT_EQ(a.r.unknowns, b.r.unknowns);
+    EXPECT_EQ(a.r.iterations, b.r.iterations);
+    EXPECT_EQ(a.r.residual, b.r.residual);
+    EXPECT_EQ(a.rows, b.rows);  // the same unknowns in the same order
+    EXPECT_EQ(a.mass, b.mass);
+    EXPECT_EQ(a.diag, b.diag);
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(a.u[static_cast<std::size_t>(k)], b.u[static_cast<std::size_t>(k)]);
   }
 }
 
