@@ -533,7 +533,7 @@ const StepStats& Simulator::step() {
     const double limit = limit_at(vmax);
     double dt = T - t;
     if (limit < dt) dt = (t + 2 * limit >= T) ? 0.5 * (T - t) : limit;
-    DECANT_CHECK(st.substeps < m.max_substeps, "liquid simulation: step ", st.step, ", kernel 'advect' (CFL split): needs more than ",
+    DECANT_CHECK(st.substeps < m.max_substeps, "liquid simulation: step ", st.step, ", kernel '", node_name(Node::kGridToParticlesAdvect), "' (CFL split): needs more than ",
                  m.max_substeps, " substeps (particle speed ", st.cfl_speed, " m/s, the fastest ", st.max_speed,
                  " m/s, max solid speed ",
                  st.max_solid_speed, " m/s, at CFL ", m.cfl, ")");
@@ -562,8 +562,8 @@ const StepStats& Simulator::step() {
          fmt::format("kernel 'pressure': {} substep(s) ended above the tolerance {:.1e} (residual {:.3g})",
                      st.pressure_unconverged, m.pressure_tolerance, st.pressure_residual));
   report(1, st.cfl_overruns > 0,
-         fmt::format("kernel 'advect': {} particle(s) moved more than {} voxels in a substep (up to {:.2f})",
-                     st.cfl_overruns, m.cfl, st.max_cfl));
+         fmt::format("kernel '{}': {} particle(s) moved more than {} voxels in a substep (up to {:.2f})",
+                     node_name(Node::kGridToParticlesAdvect), st.cfl_overruns, m.cfl, st.max_cfl));
   report(2, st.escaped_particles > 0,
          fmt::format("kernel 'push out': {} particle(s) outside the domain walls", st.escaped_particles));
   G.frame->try_put(flow::continue_msg());

@@ -194,8 +194,12 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
     res.levels = ws.multigrid.levels();
   }
   const StencilMultigrid::Level& F = ws.multigrid.fine();  // build() may have moved the levels
-  ws.x.assign(n, 0.0);
-  ws.r = rhs;
+  // x = 0 and r = rhs are written by the first pass of the solve (|b|'s), in parallel: as
+  // x.assign(n, 0) and r = rhs before the region they were two serial passes over n doubles
+  // (dam break at 1e5 particles, first 20 steps: 0.18 ms per call at 1 thread, 0.25-0.37 ms
+  // at 2, where r's copy read rhs from the other core's cache).
+  ws.x.resize(n);
+  ws.r.resize(n);
   ws.z.resize(n);
   ws.p.resize(n);
   ws.Ap.resize(n);
@@ -211,7 +215,9 @@ PressureResult project(const SparseTopology& topo, const std::vector<float>& phi
   // of a tbb::parallel_for each. The sums are the team's fixed-chunk sums, bitwise det_sum's.
   run_phases(threaded, [&](PhaseTeam& team) {
     const double bnorm = std::sqrt(team.sum(n, [&](std::size_t i) {
-      if (mg_in) mg_in[i] = static_cast<float>(r[i]);
+      x[i] = 0.0;
+      r[i] = rhs[i];
+      if (mg_in) mg_in[i] = static_cast<float>(rhs[i]);
       return rhs[i] * rhs[i];
     }));
     // z = M^-1 r (the V-cycle reads mg_in, written by the pass before) and r.z; also

@@ -56,15 +56,40 @@ void sweep(Level& L, const std::vector<int32_t>& rows, PhaseTeam& team, bool par
   }, parallel);
 }
 
-void finish_level(Level& L) {
-  L.red.clear();
-  L.black.clear();
-  for (std::size_t i = 0; i < L.n; ++i) {
+// The colour lists (rows in increasing order, as one serial pass gives them) and x = b = 0.
+// Two parallel passes over fixed chunks (count the red rows, then write both lists from the
+// chunk's prefix): the serial pass was 0.06-0.12 ms per build at the fine level (dam break,
+// 1e5 particles, 2 threads), on the pressure node's critical path.
+void finish_level(Level& L, bool threaded) {
+  constexpr std::size_t kChunk = 4096;
+  const std::size_t n = L.n, nch = (n + kChunk - 1) / kChunk;
+  auto is_black = [&L](std::size_t i) {
     const Int3 c = L.coord[i];
-    ((c.x + c.y + c.z) & 1 ? L.black : L.red).push_back(static_cast<int32_t>(i));
-  }
-  L.x.assign(L.n, 0.0f);
-  L.b.assign(L.n, 0.0f);
+    return ((c.x + c.y + c.z) & 1) != 0;
+  };
+  std::vector<std::size_t> red_before(nch + 1, 0);
+  for_range(nch, 1, threaded, [&](std::size_t c0, std::size_t c1) {
+    for (std::size_t c = c0; c < c1; ++c) {
+      std::size_t k = 0;
+      for (std::size_t i = c * kChunk, e = std::min(n, i + kChunk); i < e; ++i) k += is_black(i) ? 0 : 1;
+      red_before[c + 1] = k;
+    }
+  });
+  for (std::size_t c = 0; c < nch; ++c) red_before[c + 1] += red_before[c];
+  L.red.resize(red_before[nch]);
+  L.black.resize(n - red_before[nch]);
+  L.x.resize(n);
+  L.b.resize(n);
+  for_range(nch, 1, threaded, [&](std::size_t c0, std::size_t c1) {
+    for (std::size_t c = c0; c < c1; ++c) {
+      const std::size_t b0 = c * kChunk, e = std::min(n, b0 + kChunk);
+      int32_t* red = L.red.data() + red_before[c];
+      int32_t* black = L.black.data() + (b0 - red_before[c]);
+      for (std::size_t i = b0; i < e; ++i) *(is_black(i) ? black++ : red++) = static_cast<int32_t>(i);
+      std::fill(L.x.begin() + static_cast<std::ptrdiff_t>(b0), L.x.begin() + static_cast<std::ptrdiff_t>(e), 0.0f);
+      std::fill(L.b.begin() + static_cast<std::ptrdiff_t>(b0), L.b.begin() + static_cast<std::ptrdiff_t>(e), 0.0f);
+    }
+  });
 }
 
 }  // namespace
@@ -116,7 +141,7 @@ void StencilMultigrid::build(bool threaded) {
   DECANT_CHECK(F.diag.size() == F.n && F.off.size() == 6 * F.n && F.nbr.size() == 6 * F.n && F.coord.size() == F.n &&
                    F.group.size() == F.n,
                "StencilMultigrid::build: the fine level's arrays must hold n = ", F.n, " rows (6 per row for off/nbr)");
-  finish_level(F);
+  finish_level(F, threaded);
   nlev_ = 1;
   while (static_cast<int>(nlev_) < opt_.max_levels && coarsen(nlev_ - 1, threaded)) ++nlev_;
 }
@@ -249,9 +274,11 @@ bool StencilMultigrid::coarsen_sorted(std::size_t fine, bool threaded) {
 void StencilMultigrid::coarse_matrix(std::size_t fine, bool threaded) {
   Level& F = levels_[fine];
   Level& C = levels_[fine + 1];
-  C.diag.assign(C.n, 0.0f);
-  C.off.assign(6 * C.n, 0.0f);
-  C.nbr.assign(6 * C.n, -1);
+  // Every row's diag and off are written below, nbr's -1 defaults row by row: no serial
+  // fill of 13 values per coarse row before the parallel loop.
+  C.diag.resize(C.n);
+  C.off.resize(6 * C.n);
+  C.nbr.resize(6 * C.n);
   C.coord.resize(C.n);
   C.group.resize(C.n);
   for_range(C.n, 1024, threaded, [&](std::size_t a, std::size_t b) {
@@ -264,6 +291,7 @@ void StencilMultigrid::coarse_matrix(std::size_t fine, bool threaded) {
       // Sums in double (the diagonal of an aggregate is a difference of its children's
       // diagonals and inner couplings), rounded to float once.
       double diag = 0, off[6] = {0, 0, 0, 0, 0, 0};
+      std::fill_n(&C.nbr[6 * I], 6, -1);
       for (int32_t k = c0; k < C.child_start[I + 1]; ++k) {
         const std::size_t i = static_cast<std::size_t>(C.children[static_cast<std::size_t>(k)]);
         diag += F.diag[i];
@@ -285,7 +313,7 @@ void StencilMultigrid::coarse_matrix(std::size_t fine, bool threaded) {
       if (!(C.diag[I] > 0)) C.diag[I] = 1.0f;  // cannot happen for SPD A; keeps the smoother finite
     }
   });
-  finish_level(C);
+  finish_level(C, threaded);
 }
 
 void StencilMultigrid::cycle(std::size_t l, PhaseTeam& team) {

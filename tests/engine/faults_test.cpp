@@ -62,7 +62,7 @@ TEST(Faults, SubstepLimitNamesStepAndKernel) {
   Simulator sim(model, make_state(*model, std::move(x), std::move(v)));
   const std::string m = error_of(sim);
   EXPECT_NE(m.find("step 0"), std::string::npos) << m;
-  EXPECT_NE(m.find("kernel 'advect'"), std::string::npos) << m;
+  EXPECT_NE(m.find("kernel 'grid to particles + advect'"), std::string::npos) << m;
   EXPECT_NE(m.find("more than 2 substeps"), std::string::npos) << m;
 }
 

@@ -150,6 +150,34 @@ TEST(StencilMultigrid, CoarseningEqualsTheSortedOne) {
     }
 }
 
+// The fine level's colour lists and x = b = 0 after build(), threaded (two passes over fixed
+// chunks of 4096 rows) and serial, against the one serial pass they replaced (kept here as
+// the reference): the same rows in the same order; built twice, as the engine rebuilds in
+// place every substep.
+TEST(StencilMultigrid, ColourListsEqualTheSerialPass) {
+  for (bool shuffled : {false, true}) {
+    const Problem p = make_problem(2, shuffled, 21u + (shuffled ? 1u : 0u));  // ~14.5k rows
+    ASSERT_GT(p.coord.size(), 3 * 4096u);  // several chunks, the last one partial
+    std::vector<int32_t> red, black;
+    for (std::size_t i = 0; i < p.coord.size(); ++i) {
+      const Int3 c = p.coord[i];
+      ((c.x + c.y + c.z) & 1 ? black : red).push_back(static_cast<int32_t>(i));
+    }
+    for (bool threaded : {false, true}) {
+      StencilMultigrid mg;
+      for (int rep = 0; rep < 2; ++rep) {
+        load(mg, p);
+        mg.build(threaded);
+        const StencilMultigrid::Level& F = mg.fine();
+        EXPECT_EQ(F.red, red) << "threaded " << threaded << ", build " << rep;
+        EXPECT_EQ(F.black, black) << "threaded " << threaded << ", build " << rep;
+        EXPECT_EQ(F.x, std::vector<float>(p.coord.size(), 0.0f));
+        EXPECT_EQ(F.b, std::vector<float>(p.coord.size(), 0.0f));
+      }
+    }
+  }
+}
+
 // One V-cycle is a contraction for this SPD problem: |x - A^-1 b|_A falls. A check that
 // the hierarchy is a working preconditioner at all (not only equal to the reference):
 // ten stationary iterations x += V(b - A x) reduce the residual by at least 10x (each
