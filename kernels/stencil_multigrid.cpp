@@ -92,15 +92,23 @@ void finish_level(Level& L, bool threaded) {
   });
 }
 
+// Level fine + 1 with nu rows (appended the first time, reused after) and the fine level's
+// parent array sized; false, adding nothing, when nu is below min_coarse_rows or keeps more
+// than min_reduction of the fine rows. The two coarsenings' shared start.
+bool add_coarse_level(std::vector<Level>& levels, const StencilMultigrid::Options& opt, std::size_t fine,
+                      std::size_t nu) {
+  const std::size_t nf = levels[fine].n;
+  if (nu < opt.min_coarse_rows || static_cast<double>(nu) > opt.min_reduction * static_cast<double>(nf)) return false;
+  if (levels.size() <= fine + 1) levels.emplace_back();  // may move the levels
+  levels[fine + 1].n = nu;
+  levels[fine].parent.resize(nf);
+  return true;
+}
+
 }  // namespace
 
 void StencilMultigrid::Level::resize(std::size_t rows, bool threaded) {
-  n = rows;
-  diag.resize(n);
-  off.resize(6 * n);
-  nbr.resize(6 * n);
-  coord.resize(n);
-  group.resize(n);
+  resize_unfilled(rows);
   // The fill in parallel: at 13k rows (the dam break's pressure) the serial assign() was
   // ~0.7 MB per substep on one core.
   for_range(n, 4096, threaded, [&](std::size_t a, std::size_t b) {
@@ -196,13 +204,9 @@ bool StencilMultigrid::coarsen(std::size_t fine, bool threaded) {
     word_start_[w] = static_cast<int32_t>(nu);
     nu += static_cast<std::size_t>(std::popcount(block_mask_[w]));
   }
-  if (nu < opt_.min_coarse_rows || static_cast<double>(nu) > opt_.min_reduction * static_cast<double>(nf))
-    return false;
-  if (levels_.size() <= fine + 1) levels_.emplace_back();
-  Level& F = levels_[fine];  // emplace_back may have moved it
+  if (!add_coarse_level(levels_, opt_, fine, nu)) return false;
+  Level& F = levels_[fine];  // add_coarse_level may have moved it
   Level& C = levels_[fine + 1];
-  C.n = nu;
-  F.parent.resize(nf);
   for_range(nf, 4096, threaded, [&](std::size_t a, std::size_t b) {
     for (std::size_t i = a; i < b; ++i) {
       const std::size_t w = 8 * static_cast<std::size_t>(row_block_[i]) + (row_local_[i] >> 6);
@@ -247,13 +251,9 @@ bool StencilMultigrid::coarsen_sorted(std::size_t fine, bool threaded) {
   });
   std::size_t nu = 0;
   for (std::size_t s = 0; s < nf; ++s) nu += (s == 0 || kr[s].key != kr[s - 1].key) ? 1 : 0;
-  if (nu < opt_.min_coarse_rows || static_cast<double>(nu) > opt_.min_reduction * static_cast<double>(nf))
-    return false;
-  if (levels_.size() <= fine + 1) levels_.emplace_back();
-  Level& F = levels_[fine];  // emplace_back may have moved it
+  if (!add_coarse_level(levels_, opt_, fine, nu)) return false;
+  Level& F = levels_[fine];  // add_coarse_level may have moved it
   Level& C = levels_[fine + 1];
-  C.n = nu;
-  F.parent.resize(nf);
   C.child_start.resize(C.n + 1);
   C.children.resize(nf);
   {
