@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <random>
@@ -330,14 +331,16 @@ TEST(ViscositySolve, DeterministicAcrossThreadCounts) {
 // threshold set too low (e.g. 0.3 h) skips those edges and changes the result; the ball's
 // cells alone never put four cells of an edge in that band.
 // The skip visits only the cells of per-block masks (near cells dilated by each step's
-// stencil across block faces): the rows (axis, cell, order), masses and diagonal are
-// compared too, so a mask missing a cell on a block face shows as a missing unknown.
+// stencil across block faces): the rows (axis, cell, order), masses, diagonal and
+// Dirichlet faces are compared too, so a mask missing a cell on a block face shows as a
+// missing unknown.
 TEST(ViscositySolve, SkippingCellsClearOfTheLiquidIsBitwiseTheFullSetUp) {
   struct SetUp {
     ViscosityResult r;
     FaceArrays u;
     std::vector<double> mass, diag;
     std::vector<std::pair<int, std::size_t>> rows;
+    std::vector<bool> dirichlet;  // per axis and cell
   };
   auto run = [](bool skip, ViscosityPreconditioner pre) {
     SolidSet walls;
@@ -359,6 +362,8 @@ TEST(ViscositySolve, SkippingCellsClearOfTheLiquidIsBitwiseTheFullSetUp) {
     out.mass = s.mass();
     out.diag = s.diagonal();
     for (std::size_t r = 0; r < s.unknowns(); ++r) out.rows.emplace_back(s.row_axis(r), s.row_cell(r));
+    for (int a = 0; a < 3; ++a)
+      for (std::size_t c = 0; c < g.topo.num_cells(); ++c) out.dirichlet.push_back(s.dirichlet(a, c));
     return out;
   };
   for (ViscosityPreconditioner pre : {ViscosityPreconditioner::kJacobi, ViscosityPreconditioner::kMultigrid}) {
@@ -370,6 +375,8 @@ TEST(ViscositySolve, SkippingCellsClearOfTheLiquidIsBitwiseTheFullSetUp) {
     EXPECT_EQ(a.rows, b.rows);  // the same unknowns in the same order
     EXPECT_EQ(a.mass, b.mass);
     EXPECT_EQ(a.diag, b.diag);
+    EXPECT_EQ(a.dirichlet, b.dirichlet);
+    EXPECT_NE(std::count(a.dirichlet.begin(), a.dirichlet.end(), true), 0);
     for (int k = 0; k < 3; ++k) EXPECT_EQ(a.u[static_cast<std::size_t>(k)], b.u[static_cast<std::size_t>(k)]);
   }
 }
