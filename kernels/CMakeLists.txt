@@ -8,6 +8,7 @@ add_library(decant_kernels
   parallel_phases.cpp
   pressure.cpp
   seed.cpp
+  solid_node_cache.cpp
   solids.cpp
   stencil_multigrid.cpp
   sparse_grid.cpp

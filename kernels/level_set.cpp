@@ -12,6 +12,20 @@
 
 namespace decant::kernels {
 
+namespace {
+// floor for the sampler's cell: std::floor is a 10-instruction sequence without SSE4.1 (the
+// x86-64 baseline we build for), this a truncation, a conversion back and a compare; the
+// same value for every double whose floor fits an int (the sampler's cells), and the same
+// int after the cast outside (x86's conversion gives INT_MIN both ways). As
+// kernels/transfer.cpp's fast_floor (kept separate: the two files have different owners).
+inline double exact_floor(double g) {
+  const double t = static_cast<double>(static_cast<int>(g));
+  return t > g ? t - 1.0 : t;
+}
+}  // namespace
+
+SolidNodeCache& node_cache(const LevelSet& ls) { return *ls.impl().node_cache; }
+
 LevelSet::LevelSet(std::shared_ptr<Impl> impl) : impl_(std::move(impl)) {
   const openvdb::FloatGrid& g = *impl_->grid;
   voxel_ = g.voxelSize()[0];
@@ -189,8 +203,8 @@ double LevelSet::Sampler::value(const Eigen::Vector3d& local) {
   const LevelSet& ls = m.ls;
   const Eigen::Vector3d e = ls.to_index(local);
   const openvdb::Vec3d in(e.x(), e.y(), e.z());
-  const openvdb::Coord ijk(static_cast<int>(std::floor(in[0])), static_cast<int>(std::floor(in[1])),
-                           static_cast<int>(std::floor(in[2])));
+  const openvdb::Coord ijk(static_cast<int>(exact_floor(in[0])), static_cast<int>(exact_floor(in[1])),
+                           static_cast<int>(exact_floor(in[2])));
   const openvdb::Vec3d uvw = in - openvdb::Vec3d(ijk[0], ijk[1], ijk[2]);
   float d[2][2][2];
   const int si = (ijk[0] >> 3) - ls.slot_lo_[0], sj = (ijk[1] >> 3) - ls.slot_lo_[1], sk = (ijk[2] >> 3) - ls.slot_lo_[2];

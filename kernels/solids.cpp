@@ -12,6 +12,7 @@
 #include <limits>
 
 #include "kernels/error.h"
+#include "kernels/solid_node_cache.h"
 
 namespace decant::kernels {
 
@@ -140,6 +141,46 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
     fraction[a].resize(nc);
     u_solid[a].resize(nc);
   }
+  // Solids that do not move during the substep (zero velocities: the glass and the table of
+  // the paper scenes) read their node values from their level set's cache
+  // (kernels/solid_node_cache.h) instead of sampling them: the same doubles, bitwise. The
+  // cached values are those of sample_with below, solid by solid: its padded box test, then
+  // the sample at the node's local point; NaN where the box test fails. In the cup mu 0.5
+  // pour (700 steps) 42% of this kernel's samples were the glass's and the table's.
+  const std::size_t ns = set.solids.size();
+  std::vector<SolidNodeCache*> caches(ns, nullptr);
+  std::vector<Eigen::AlignedBox3d> padded(ns);
+  bool any_cache = false;
+  for (std::size_t k = 0; k < ns; ++k) {
+    const SolidInstance& si = set.solids[k];
+    padded[k] = si.world_bounds;
+    padded[k].min().array() -= h;
+    padded[k].max().array() += h;
+    if (!active_only || !si.linear_velocity.isZero(0.0) || !si.angular_velocity.isZero(0.0)) continue;
+    SolidNodeCache& c = node_cache(*si.level_set);
+    if (!c.try_acquire(si.pose, h)) continue;  // another call has it: sample directly
+    caches[k] = &c;
+    any_cache = true;
+  }
+  struct Release {
+    std::vector<SolidNodeCache*>& c;
+    ~Release() {
+      for (SolidNodeCache* p : c)
+        if (p) p->release();
+    }
+  } release{caches};
+  // Per block and cached solid its entry (null: the solid's padded box misses the block, or
+  // the solid is not cached). Found or created here, serially: the parallel loop below
+  // then fills each block's entries from the one task that owns the block.
+  std::vector<SolidNodeBlock*> entries(any_cache ? topo.num_blocks() * ns : 0, nullptr);
+  if (any_cache)
+    for (std::size_t b = 0; b < topo.num_blocks(); ++b) {
+      const Int3 o = topo.origin(b);
+      const Eigen::Vector3d lo = Eigen::Vector3d(o.x, o.y, o.z) * h;
+      const Eigen::AlignedBox3d box(lo, lo + Eigen::Vector3d::Constant(kBlockDim * h));
+      for (std::size_t k = 0; k < ns; ++k)
+        if (caches[k] && padded[k].intersects(box)) entries[b * ns + k] = caches[k]->block(o);
+    }
   auto body = [&](const tbb::blocked_range<std::size_t>& r) {
     Samplers smp(set);
     std::vector<float> node(9 * 9 * 9);
@@ -159,6 +200,9 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
         bb.max().array() += h;
         if (bb.intersects(Eigen::AlignedBox3d(lo, hi))) touched = true;
       }
+      bool block_cached = false;
+      if (!entries.empty())
+        for (std::size_t k = 0; k < ns; ++k) block_cached = block_cached || entries[b * ns + k] != nullptr;
       if (touched) {
         // The nodes of active cells only (a cell's faces have their corners among the
         // cell's 8): the sampled level sets were most of this kernel's time, and half or
@@ -179,9 +223,33 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
             for (int z = 0; z <= 8; ++z) {
               const std::size_t n = static_cast<std::size_t>(ni(x, y, z));
               if (active_only && !need[n]) continue;
-              const SolidSample sm = sample_with(set, smp, Eigen::Vector3d(o.x + x, o.y + y, o.z + z) * h, false, h, false);
-              node[n] = static_cast<float>(sm.phi / h);
-              nearest[n] = sm.solid;
+              const Eigen::Vector3d xn = Eigen::Vector3d(o.x + x, o.y + y, o.z + z) * h;
+              if (!block_cached) {
+                const SolidSample sm = sample_with(set, smp, xn, false, h, false);
+                node[n] = static_cast<float>(sm.phi / h);
+                nearest[n] = sm.solid;
+                continue;
+              }
+              // sample_with (no walls, no normal) with the cached solids' values read back.
+              double phi = 1e30;
+              int solid = -1;
+              for (std::size_t k = 0; k < ns; ++k) {
+                SolidNodeBlock* e = entries[b * ns + k];
+                double v;
+                if (e && e->has(static_cast<int>(n))) {
+                  v = e->value[n];
+                } else {
+                  v = std::numeric_limits<double>::quiet_NaN();
+                  if (padded[k].contains(xn)) v = smp.s[k]->value(set.solids[k].pose.to_local(xn));
+                  if (e) e->set(static_cast<int>(n), v);
+                }
+                if (v < phi) {
+                  phi = v;
+                  solid = static_cast<int>(k);
+                }
+              }
+              node[n] = static_cast<float>(phi / h);
+              nearest[n] = solid;
             }
       }
       // Walls: the exact open area of an axis-aligned face against an axis-aligned box is a
@@ -266,6 +334,28 @@ std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec
   const SolidSet& start = begin ? *begin : set;
   std::atomic<std::size_t> stuck{0};  // an integer count: exact whatever the order
   const double inf = std::numeric_limits<double>::infinity();
+  // The world cull of the path walk below, for the solids whose pose is the same at the
+  // substep's start and end (the glass and the table; with slope_skip only, false being
+  // the reference). The walk's first test, whether the box of the path's local end points
+  // p0, p1 meets the band's local box lb, and its box test of the end point (in_box) are
+  // both false when the path's world midpoint m lies farther than r + margin from the
+  // solid's world box (world_bounds, the box of lb's corners carried to the world): the box
+  // of p0 and p1 has the segment p0 p1 as its diagonal, so it lies within |p1 - p0| / 2 <= r
+  // (half the path's L1 length) of the segment's midpoint, which is m carried to the solid's
+  // frame; `margin`, a billionth of the coordinates' scale, covers the rounding of both
+  // transforms and of m. Skipping such a solid is then exact: the walk did nothing for it.
+  // It saves the two transforms and the box tests per particle (cup mu 0.5, 700 steps: the
+  // glass's band box held 18% of the particle-substeps, the table's 6%).
+  std::vector<uint8_t> cull(set.solids.size(), 0);
+  std::vector<double> cull_scale(set.solids.size(), 0.0);
+  for (std::size_t k = 0; k < set.solids.size(); ++k) {
+    const Pose& pe = set.solids[k].pose;
+    const Pose& pb = start.solids[k].pose;
+    cull[k] = slope_skip && pe.translation == pb.translation && pe.rotation.coeffs() == pb.rotation.coeffs();
+    const Eigen::AlignedBox3d& lb = set.solids[k].level_set->bounds();
+    cull_scale[k] = 1.0 + pe.translation.cwiseAbs().maxCoeff() + lb.min().cwiseAbs().maxCoeff() +
+                    lb.max().cwiseAbs().maxCoeff();
+  }
   auto body = [&](const tbb::blocked_range<std::size_t>& r) {
     Samplers smp(set);
     std::size_t local_stuck = 0;
@@ -287,9 +377,17 @@ std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec
         double best_t = inf, phi_end = set.walls.phi(x);
         int best = -2;  // -2: no hit, -1: walls, k: solid k
         Eigen::Vector3d hit_local = Eigen::Vector3d::Zero(), stop_local = Eigen::Vector3d::Zero();
+        const Eigen::Vector3d mid = 0.5 * (x0 + x);
+        const double half = 0.5 * (x - x0).cwiseAbs().sum();
         for (std::size_t k = 0; k < set.solids.size(); ++k) {
           const SolidInstance& se = set.solids[k];
           const SolidInstance& sb = start.solids[k];
+          if (cull[k]) {  // see `cull` above
+            const Eigen::AlignedBox3d& wb = se.world_bounds;
+            const double gap = (wb.min() - mid).cwiseMax(mid - wb.max()).cwiseMax(0.0).squaredNorm();
+            const double reach = half + 1e-9 * (cull_scale[k] + mid.cwiseAbs().maxCoeff() + half);
+            if (gap > reach * reach) continue;
+          }
           const Eigen::Vector3d p1 = se.pose.to_local(x);
           const bool in_box = se.world_bounds.contains(x);  // sample_with's test (pad 0)
           const Eigen::Vector3d p0 = sb.pose.to_local(x0);

@@ -69,6 +69,9 @@ float fraction_inside(float bl, float br, float tl, float tr);
 // u_solid 0. No kernel reads those: every face a step reads lies within two voxels of a
 // particle's cell, inside the dilation (kernels/sparse_grid.h). false: every cell (the
 // reference the tests compare against; on active cells the two are bitwise equal).
+// With `active_only`, a solid with zero velocities reads its node values from its level
+// set's cache (kernels/solid_node_cache.h) where an earlier call at the same pose and
+// spacing sampled them: the same doubles, so the same fractions bit for bit.
 void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& set,
                           FaceArrays& fraction, FaceArrays& u_solid, bool threaded = true,
                           bool active_only = true);
@@ -91,8 +94,9 @@ double max_surface_speed(const LevelSet& ls, const RigidMotion& motion);
 // same as `set`) to the end position relative to `set`: a wall that moves toward a particle
 // is caught like a particle that moves into the wall. Walls are static: their path is the
 // world path. `slope_skip` (the default) skips the path samples a level set's slope bound
-// (LevelSet::slope) proves outside: bitwise the same result; false samples every one (the
-// reference the tests compare against).
+// (LevelSet::slope) proves outside, and the solids with the same pose at both ends of the
+// substep whose world box the path's bounding ball misses: bitwise the same result; false
+// samples every one and tests every solid (the reference the tests compare against).
 std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec3f> pos,
                                std::span<Vec3f> vel, bool threaded = true,
                                std::span<const Vec3f> previous = {}, double step = 0,

@@ -83,3 +83,30 @@ TEST(LevelSetSampler, TranslatedMapAndSlopeBound) {
   }
   EXPECT_GT(bounded, 20000);
 }
+
+// The sampler's cell floor (an exact truncation-based floor, not std::floor) at the points
+// where a floor can go wrong: index coordinates on the lattice, one ulp either side of it,
+// negative ones and -0.0; bitwise BoxSampler (which floors with std::floor) at each.
+TEST(LevelSetSampler, CellFloorOnTheLatticeIsBoxSamplers) {
+  const Eigen::Vector3d lo(-0.1, -0.07, -0.05), hi(0.12, 0.08, 0.2);
+  auto ls = kernels::LevelSet::from_function(
+      [&](const Eigen::Vector3d& x) { return kernels::sdf::hollow_box(x, lo, hi, 0.006); }, lo - Eigen::Vector3d::Constant(0.02),
+      hi + Eigen::Vector3d::Constant(0.02), 0.005);
+  const openvdb::FloatGrid& grid = *ls->impl().grid;
+  auto acc = grid.getConstAccessor();
+  kernels::LevelSet::Sampler s(*ls);
+  int checked = 0;
+  for (int i = -30; i <= 30; i += 3)
+    for (int j = -20; j <= 20; j += 4)
+      for (int k = -16; k <= 44; k += 5)
+        for (int nudge = -1; nudge <= 1; ++nudge) {
+          Eigen::Vector3d x(i * 0.005, j * 0.005, k * 0.005);
+          if (nudge != 0)
+            for (int a = 0; a < 3; ++a) x[a] = std::nextafter(x[a], nudge * 1.0);
+          if (i == 0 && nudge == 0) x.x() = -0.0;
+          const openvdb::Vec3d idx = grid.worldToIndex(openvdb::Vec3d(x.x(), x.y(), x.z()));
+          ASSERT_EQ(s.value(x), openvdb::tools::BoxSampler::sample(acc, idx)) << "at (" << x.transpose() << ")";
+          ++checked;
+        }
+  EXPECT_GT(checked, 9000);
+}

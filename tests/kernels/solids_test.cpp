@@ -6,6 +6,8 @@
 #include <cstring>
 #include <random>
 
+#include "kernels/solid_node_cache.h"
+
 using namespace decant::kernels;
 
 // fraction_inside is exact for a linear field (the zero line cuts the square along a
@@ -239,6 +241,135 @@ TEST(PushOut, SlopeSkipIsBitwiseTheFullWalk) {
     const Eigen::Vector3d x0 = Eigen::Vector3d(0.1, 0.1, 0.1 + 0.045) + Eigen::Vector3d(u(rng), u(rng), u(rng));
     Eigen::Vector3d dir(u(rng), u(rng), u(rng));
     const double len = (i % 3 == 0 ? 6.0 : 0.6) * h * w(rng);  // long paths and short
+    const Eigen::Vector3d x1 = x0 + len * dir.normalized();
+    previous.push_back({static_cast<float>(x0.x()), static_cast<float>(x0.y()), static_cast<float>(x0.z())});
+    pos.push_back({static_cast<float>(x1.x()), static_cast<float>(x1.y()), static_cast<float>(x1.z())});
+    vel.push_back({static_cast<float>(dir.x()), static_cast<float>(dir.y()), static_cast<float>(dir.z())});
+  }
+  std::vector<Vec3f> ref_pos = pos, ref_vel = vel;
+  const std::size_t ref_stuck = push_out_of_solids(end, 0.1 * h, ref_pos, ref_vel, false, previous, 0.25 * h, &start, false);
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < pos.size(); ++i) moved += ref_pos[i].x != pos[i].x || ref_pos[i].z != pos[i].z ? 1 : 0;
+  EXPECT_GT(moved, 2000u) << "the set-up pushes or stops particles";
+  for (const bool threaded : {false, true}) {
+    std::vector<Vec3f> p = pos, v = vel;
+    EXPECT_EQ(push_out_of_solids(end, 0.1 * h, p, v, threaded, previous, 0.25 * h, &start), ref_stuck);
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      ASSERT_EQ(std::memcmp(&p[i], &ref_pos[i], sizeof(Vec3f)), 0) << "particle " << i;
+      ASSERT_EQ(std::memcmp(&v[i], &ref_vel[i], sizeof(Vec3f)), 0) << "particle " << i;
+    }
+  }
+}
+
+// The static solids' node cache (kernels/solid_node_cache.h) against sampling every node
+// (active_only = false, which never uses it): a moving, turning cup above a glass and a
+// table that do not move, a spray of cells that moves between calls (blocks appear, stay,
+// leave), compared on every active cell's faces after every call, bitwise. Then the glass at
+// another pose (the cache is re-keyed) and a call while another holds the cache (it samples
+// directly): the same bits again.
+TEST(SolidFaceFractions, StaticSolidNodeCacheIsBitwiseTheSampledNodes) {
+  const double h = 0.003;
+  auto cup = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.03, 0.06, 0.003); },
+                                     Eigen::Vector3d(-0.04, -0.04, -0.01), Eigen::Vector3d(0.04, 0.04, 0.07), 0.002);
+  auto glass = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.025, 0.05, 0.002); },
+                                       Eigen::Vector3d(-0.03, -0.03, -0.01), Eigen::Vector3d(0.03, 0.03, 0.06), 0.0015);
+  auto table = LevelSet::from_function(
+      [](const Eigen::Vector3d& x) { return sdf::box(x, Eigen::Vector3d(-0.2, -0.2, -0.02), Eigen::Vector3d(0.2, 0.2, 0.0)); },
+      Eigen::Vector3d(-0.21, -0.21, -0.03), Eigen::Vector3d(0.21, 0.21, 0.01), 0.004);
+  RigidMotion still;  // the glass: begin == end
+  still.begin.translation = still.end.translation = Eigen::Vector3d(0.0, 0.0, 0.005);
+  still.dt = 0.01;
+  RigidMotion table_still;
+  table_still.dt = 0.01;
+  auto solids_at = [&](int call, const RigidMotion& glass_motion) {
+    RigidMotion m;  // the cup: moving and turning, a new pose every call
+    m.begin.translation = Eigen::Vector3d(0.01 + 0.001 * call, 0.0, 0.07);
+    m.end.translation = m.begin.translation + Eigen::Vector3d(0.001, 0.0005, -0.0005);
+    m.begin.rotation = Eigen::AngleAxisd(0.1 * call, Eigen::Vector3d(0, 1, 0));
+    m.end.rotation = Eigen::AngleAxisd(0.1 * call + 0.05, Eigen::Vector3d(0, 1, 0));
+    m.dt = 0.01;
+    SolidSet set;
+    set.solids.push_back(SolidInstance::make(*cup, m, 0.0));
+    set.solids.push_back(SolidInstance::make(*glass, glass_motion, 0.0));
+    set.solids.push_back(SolidInstance::make(*table, table_still, 0.0));
+    return set;
+  };
+  std::size_t compared_cut = 0;
+  auto compare = [&](const SolidSet& set, int call, bool threaded) {
+    std::vector<Int3> cells;
+    uint32_t r = 777u + static_cast<uint32_t>(call);
+    for (int i = 0; i < 600; ++i) {  // a stream from the cup into the glass, sliding by call
+      r = r * 1664525u + 1013904223u;
+      const int x = -12 + 2 * call + static_cast<int>(r % 17u);
+      r = r * 1664525u + 1013904223u;
+      const int y = -10 + static_cast<int>(r % 21u);
+      r = r * 1664525u + 1013904223u;
+      cells.push_back({x, y, -2 + static_cast<int>(r % 40u)});
+    }
+    SparseTopology topo;
+    topo.rebuild(cells, 2);
+    FaceArrays fa, ua, fr, ur;
+    solid_face_fractions(topo, h, set, fa, ua, threaded, true);
+    solid_face_fractions(topo, h, set, fr, ur, false, false);
+    for (std::size_t c = 0; c < topo.num_cells(); ++c) {
+      if (!topo.active(c)) continue;
+      for (std::size_t a = 0; a < 3; ++a) {
+        ASSERT_EQ(std::memcmp(&fa[a][c], &fr[a][c], sizeof(float)), 0) << "call " << call << " cell " << c << " axis " << a;
+        ASSERT_EQ(std::memcmp(&ua[a][c], &ur[a][c], sizeof(float)), 0) << "call " << call << " cell " << c << " axis " << a;
+        compared_cut += fr[a][c] > 0 && fr[a][c] < 1 ? 1 : 0;
+      }
+    }
+  };
+  for (int call = 0; call < 6; ++call) compare(solids_at(call, still), call, call % 2 == 1);
+  EXPECT_GT(node_cache(*glass).size(), 0u) << "the glass's blocks were cached";
+  EXPECT_GT(node_cache(*table).size(), 0u) << "the table's blocks were cached";
+  EXPECT_EQ(node_cache(*cup).size(), 0u) << "the moving cup is never cached";
+  EXPECT_GT(compared_cut, 1000u) << "the faces compared cross the solids' walls";
+  RigidMotion moved = still;  // the glass placed elsewhere: the cache starts again
+  moved.begin.translation = moved.end.translation = Eigen::Vector3d(0.004, -0.002, 0.005);
+  compare(solids_at(6, moved), 6, true);
+  ASSERT_TRUE(node_cache(*glass).try_acquire(moved.begin, h));  // held by "another call"
+  compare(solids_at(7, moved), 7, true);
+  node_cache(*glass).release();
+  compare(solids_at(8, moved), 8, false);
+}
+
+// The world cull of push-out (solids with the same pose at both ends of the substep whose
+// world box the path's bounding ball misses are not walked) against testing every solid
+// (slope_skip = false, the definition): bitwise the same positions, velocities and stuck
+// count, with a glass and a table that do not move beside a moving cup, particles inside,
+// across and far from each, on 1 and 2 threads.
+TEST(PushOut, StaticSolidCullIsBitwiseTheFullWalk) {
+  const double h = 0.003;
+  auto cup = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.03, 0.06, 0.003); },
+                                     Eigen::Vector3d(-0.04, -0.04, -0.01), Eigen::Vector3d(0.04, 0.04, 0.07), 0.002);
+  auto glass = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.025, 0.05, 0.002); },
+                                       Eigen::Vector3d(-0.03, -0.03, -0.01), Eigen::Vector3d(0.03, 0.03, 0.06), 0.0015);
+  auto table = LevelSet::from_function(
+      [](const Eigen::Vector3d& x) { return sdf::box(x, Eigen::Vector3d(-0.2, -0.2, -0.02), Eigen::Vector3d(0.2, 0.2, 0.0)); },
+      Eigen::Vector3d(-0.21, -0.21, -0.03), Eigen::Vector3d(0.21, 0.21, 0.01), 0.004);
+  RigidMotion m;
+  m.begin.translation = Eigen::Vector3d(0.0, 0.0, 0.09);
+  m.end.translation = Eigen::Vector3d(0.002, -0.001, 0.0895);
+  m.end.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.3, 1, 0.1).normalized()));
+  m.dt = 0.01;
+  RigidMotion still;
+  still.begin.rotation = still.end.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitZ()));
+  still.begin.translation = still.end.translation = Eigen::Vector3d(0.05, 0.0, 0.002);
+  RigidMotion table_still;
+  SolidSet start, end;
+  start.solids = {SolidInstance::make(*cup, m, 0.0), SolidInstance::make(*glass, still, 0.0),
+                  SolidInstance::make(*table, table_still, 0.0)};
+  end.solids = {SolidInstance::make(*cup, m, 1.0), SolidInstance::make(*glass, still, 1.0),
+                SolidInstance::make(*table, table_still, 1.0)};
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(-0.08, 0.08), z(-0.03, 0.16), w(0.0, 1.0);
+  std::vector<Vec3f> previous, pos, vel;
+  for (int i = 0; i < 40000; ++i) {
+    Eigen::Vector3d x0(u(rng), u(rng), z(rng));
+    if (i % 4 == 0) x0 = Eigen::Vector3d(0.05, 0.0, 0.002) + 0.35 * Eigen::Vector3d(u(rng), u(rng), z(rng));  // in the glass
+    Eigen::Vector3d dir(u(rng), u(rng), u(rng));
+    const double len = (i % 3 == 0 ? 6.0 : 0.6) * h * w(rng);
     const Eigen::Vector3d x1 = x0 + len * dir.normalized();
     previous.push_back({static_cast<float>(x0.x()), static_cast<float>(x0.y()), static_cast<float>(x0.z())});
     pos.push_back({static_cast<float>(x1.x()), static_cast<float>(x1.y()), static_cast<float>(x1.z())});
