@@ -100,7 +100,10 @@ SolidSample sample_solids(const SolidSet& set, const Eigen::Vector3d& x, bool wi
   return sample_with(set, smp, x, with_normal, 0.0);
 }
 
-float fraction_inside(float bl, float br, float tl, float tr) {
+namespace {
+// fraction_inside's body, inlined into solid_face_fractions (the exported function is
+// reached through the PLT and cannot be inlined there).
+inline float fraction_inside_of(float bl, float br, float tl, float tr) {
   const int inside = (bl < 0) + (br < 0) + (tl < 0) + (tr < 0);
   float list[4] = {bl, br, tr, tl};  // counter-clockwise around the square
   if (inside == 4) return 1;
@@ -133,6 +136,24 @@ float fraction_inside(float bl, float br, float tl, float tr) {
   }
   return 0;
 }
+
+// Node index strides of the 9^3 node table along x, y, z.
+constexpr int kNodeStride[3] = {81, 9, 1};
+
+// Component a of si.velocity_at(x), with its operations (Eigen's cross product of doubles
+// is (l1 r2 - l2 r1, l2 r0 - l0 r2, l0 r1 - l1 r0), then v + that): the same double. The
+// fractions need one component per face; the whole vector went through the stack (a
+// store-forwarding stall: 10% of this kernel's samples in perf, cup mu 0.5).
+inline double velocity_component(const SolidInstance& si, const Eigen::Vector3d& x, int a) {
+  const Eigen::Vector3d& w = si.angular_velocity;
+  const double d0 = x[0] - si.pose.translation[0], d1 = x[1] - si.pose.translation[1],
+               d2 = x[2] - si.pose.translation[2];
+  const double c = a == 0 ? w[1] * d2 - w[2] * d1 : a == 1 ? w[2] * d0 - w[0] * d2 : w[0] * d1 - w[1] * d0;
+  return si.linear_velocity[a] + c;
+}
+}  // namespace
+
+float fraction_inside(float bl, float br, float tl, float tr) { return fraction_inside_of(bl, br, tl, tr); }
 
 void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& set,
                           FaceArrays& fraction, FaceArrays& u_solid, bool threaded, bool active_only) {
@@ -278,6 +299,7 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
         const int cc[3] = {o.x + c.x, o.y + c.y, o.z + c.z};
         const std::size_t id = b * kBlockVoxels + static_cast<std::size_t>(l);
         const bool solids_here = touched && (!active_only || topo.active(id));
+        const int n0 = ni(c.x, c.y, c.z);
         for (int a = 0; a < 3; ++a) {
           const int ua = (a + 1) % 3, va = (a + 2) % 3;
           float f = 1.0f;
@@ -287,24 +309,28 @@ void solid_face_fractions(const SparseTopology& topo, double h, const SolidSet& 
             f = closed[a][cl[a]] ? 0.0f : static_cast<float>(1.0 * overlap[ua][cl[ua]] * overlap[va][cl[va]]);
           float us = 0;
           if (solids_here) {
-            auto at = [&](int du, int dv) {
-              int p[3] = {c.x, c.y, c.z};
-              p[ua] += du;
-              p[va] += dv;
-              return ni(p[0], p[1], p[2]);
-            };
-            const float fs = 1.0f - fraction_inside(node[at(0, 0)], node[at(1, 0)], node[at(0, 1)], node[at(1, 1)]);
-            if (fs < 1.0f) {
-              int k = at(0, 0);
-              for (int m : {at(1, 0), at(0, 1), at(1, 1)})
-                if (node[m] < node[k]) k = m;
-              if (nearest[k] >= 0) {
-                Eigen::Vector3d xf = (Eigen::Vector3d(cc[0], cc[1], cc[2]) + Eigen::Vector3d::Constant(0.5)) * h;
-                xf[a] -= 0.5 * h;
-                us = static_cast<float>(set.solids[static_cast<std::size_t>(nearest[k])].velocity_at(xf)[a]);
+            // The face's corners bl (0,0), br (1,0), tl (0,1), tr (1,1) along (ua, va).
+            const int su = kNodeStride[ua], sv = kNodeStride[va];
+            const int n00 = n0, n10 = n0 + su, n01 = n0 + sv, n11 = n0 + su + sv;
+            const float bl = node[static_cast<std::size_t>(n00)], br = node[static_cast<std::size_t>(n10)],
+                        tl = node[static_cast<std::size_t>(n01)], tr = node[static_cast<std::size_t>(n11)];
+            // No corner inside: fraction_inside is 0, the open fraction 1, and f and us stay
+            // (min(f, 1) is f). Most faces of a touched block; the full path below for the rest.
+            if (bl < 0 || br < 0 || tl < 0 || tr < 0) {
+              const float fs = 1.0f - fraction_inside_of(bl, br, tl, tr);
+              if (fs < 1.0f) {
+                int k = n00;
+                for (int m : {n10, n01, n11})
+                  if (node[static_cast<std::size_t>(m)] < node[static_cast<std::size_t>(k)]) k = m;
+                if (nearest[static_cast<std::size_t>(k)] >= 0) {
+                  Eigen::Vector3d xf = (Eigen::Vector3d(cc[0], cc[1], cc[2]) + Eigen::Vector3d::Constant(0.5)) * h;
+                  xf[a] -= 0.5 * h;
+                  us = static_cast<float>(
+                      velocity_component(set.solids[static_cast<std::size_t>(nearest[static_cast<std::size_t>(k)])], xf, a));
+                }
               }
+              f = std::min(f, fs);
             }
-            f = std::min(f, fs);
           }
           fraction[a][id] = f;
           u_solid[a][id] = us;

@@ -389,3 +389,102 @@ TEST(PushOut, StaticSolidCullIsBitwiseTheFullWalk) {
     }
   }
 }
+
+// Every active face's fraction and solid velocity against their definition, computed here
+// face by face as solid_face_fractions did before its face loop was reorganised (and before
+// the node cache): the four corner nodes' minimum over the solids (each solid's band box
+// padded by one spacing, the sample at the node's local point; ties to the first), /h in
+// float; 1 - fraction_inside of the corners; where that is < 1, the velocity component of
+// the solid nearest at the lowest corner, at the face centre. Bitwise, on a moving cup
+// beside a glass and a table that do not move, over calls that fill and then read the cache.
+TEST(SolidFaceFractions, FacesEqualTheCornerDefinition) {
+  const double h = 0.003;
+  auto cup = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.03, 0.06, 0.003); },
+                                     Eigen::Vector3d(-0.04, -0.04, -0.01), Eigen::Vector3d(0.04, 0.04, 0.07), 0.002);
+  auto glass = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.025, 0.05, 0.002); },
+                                       Eigen::Vector3d(-0.03, -0.03, -0.01), Eigen::Vector3d(0.03, 0.03, 0.06), 0.0015);
+  auto table = LevelSet::from_function(
+      [](const Eigen::Vector3d& x) { return sdf::box(x, Eigen::Vector3d(-0.2, -0.2, -0.02), Eigen::Vector3d(0.2, 0.2, 0.0)); },
+      Eigen::Vector3d(-0.21, -0.21, -0.03), Eigen::Vector3d(0.21, 0.21, 0.01), 0.004);
+  std::size_t cut = 0, moving = 0;
+  for (int call = 0; call < 3; ++call) {
+    RigidMotion m;
+    m.begin.translation = Eigen::Vector3d(0.012, 0.0, 0.06);
+    m.end.translation = Eigen::Vector3d(0.014, 0.001, 0.059);
+    m.begin.rotation = Eigen::AngleAxisd(0.6, Eigen::Vector3d(0, 1, 0));
+    m.end.rotation = Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.1, 1, 0).normalized());
+    m.dt = 0.01;
+    RigidMotion still;
+    still.begin.translation = still.end.translation = Eigen::Vector3d(0.0, 0.0, 0.005);
+    SolidSet set;
+    set.solids = {SolidInstance::make(*cup, m, 0.25 * call), SolidInstance::make(*glass, still, 0.0),
+                  SolidInstance::make(*table, RigidMotion{}, 0.0)};
+    std::vector<Int3> cells;
+    uint32_t r = 99u + static_cast<uint32_t>(call);
+    for (int i = 0; i < 500; ++i) {
+      r = r * 1664525u + 1013904223u;
+      const int x = -10 + static_cast<int>(r % 21u);
+      r = r * 1664525u + 1013904223u;
+      const int y = -10 + static_cast<int>(r % 21u);
+      r = r * 1664525u + 1013904223u;
+      cells.push_back({x, y, -2 + static_cast<int>(r % 36u)});
+    }
+    SparseTopology topo;
+    topo.rebuild(cells, 2);
+    FaceArrays fa, ua;
+    solid_face_fractions(topo, h, set, fa, ua, call != 1, true);
+    auto corner = [&](const Eigen::Vector3d& x, int& nearest) {
+      double phi = 1e30;
+      nearest = -1;
+      for (std::size_t k = 0; k < set.solids.size(); ++k) {
+        Eigen::AlignedBox3d box = set.solids[k].world_bounds;
+        box.min().array() -= h;
+        box.max().array() += h;
+        if (!box.contains(x)) continue;
+        const double v = set.solids[k].level_set->value(set.solids[k].pose.to_local(x));
+        if (v < phi) {
+          phi = v;
+          nearest = static_cast<int>(k);
+        }
+      }
+      return static_cast<float>(phi / h);
+    };
+    for (std::size_t c = 0; c < topo.num_cells(); ++c) {
+      if (!topo.active(c)) continue;
+      const Int3 o = topo.origin(c / static_cast<std::size_t>(kBlockVoxels));
+      const Int3 l = local_coord(static_cast<int>(c % static_cast<std::size_t>(kBlockVoxels)));
+      const int cc[3] = {o.x + l.x, o.y + l.y, o.z + l.z};
+      for (int a = 0; a < 3; ++a) {
+        const int ua_ = (a + 1) % 3, va_ = (a + 2) % 3;
+        float v[4];
+        int near[4];
+        for (int q = 0; q < 4; ++q) {  // bl, br, tl, tr
+          int p[3] = {cc[0], cc[1], cc[2]};
+          p[ua_] += q & 1;
+          p[va_] += q >> 1;
+          v[q] = corner(Eigen::Vector3d(p[0], p[1], p[2]) * h, near[q]);
+        }
+        const float fs = 1.0f - fraction_inside(v[0], v[1], v[2], v[3]);
+        float us = 0;
+        if (fs < 1.0f) {
+          int k = 0;
+          for (int q : {1, 2, 3})
+            if (v[q] < v[k]) k = q;
+          if (near[k] >= 0) {
+            Eigen::Vector3d xf = (Eigen::Vector3d(cc[0], cc[1], cc[2]) + Eigen::Vector3d::Constant(0.5)) * h;
+            xf[a] -= 0.5 * h;
+            us = static_cast<float>(set.solids[static_cast<std::size_t>(near[k])].velocity_at(xf)[a]);
+            moving += near[k] == 0 && us != 0 ? 1 : 0;
+          }
+        }
+        const float f = std::min(1.0f, fs);
+        const std::size_t ax = static_cast<std::size_t>(a);
+        ASSERT_EQ(std::memcmp(&fa[ax][c], &f, sizeof f), 0) << "call " << call << " cell " << c << " axis " << a;
+        ASSERT_EQ(std::memcmp(&ua[ax][c], &us, sizeof us), 0) << "call " << call << " cell " << c << " axis " << a;
+        cut += f > 0 && f < 1 ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_GT(cut, 500u) << "faces cut by the solids' walls";
+  EXPECT_GT(moving, 500u) << "faces closed by the moving cup carry its velocity";
+}
