@@ -139,7 +139,9 @@ bool LevelSet::covers(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) cons
     const std::size_t ax = static_cast<std::size_t>(a);
     // Cells floor(lo) .. floor(hi) + 1, as doubles first (a far point must not overflow).
     // Widened by 1e-3 voxel: a sample on the segment of lo and hi, rounded, stays inside.
-    const double first = std::floor(lo[a] - 1e-3), last = std::floor(hi[a] + 1e-3) + 1;
+    // exact_floor where it is std::floor (|x| < 2^30), std::floor beyond (and for NaN).
+    auto fl = [](double x) { return std::abs(x) < 1073741824.0 ? exact_floor(x) : std::floor(x); };
+    const double first = fl(lo[a] - 1e-3), last = fl(hi[a] + 1e-3) + 1;
     if (!(first >= 8.0 * slot_lo_[ax]) || !(last < 8.0 * (slot_lo_[ax] + slot_dim_[ax]))) return false;
   }
   return true;

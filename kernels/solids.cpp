@@ -137,6 +137,13 @@ inline float fraction_inside_of(float bl, float br, float tl, float tr) {
   return 0;
 }
 
+// Walls::phi, inlined into push-out's per-particle loop (the exported member is reached
+// through the PLT: three calls per particle): the same operations.
+inline double walls_phi(const Walls& w, const Eigen::Vector3d& x) {
+  if (!w.enabled) return 1e30;
+  return std::min((x - w.lo).minCoeff(), (w.hi - x).minCoeff());
+}
+
 // Node index strides of the 9^3 node table along x, y, z.
 constexpr int kNodeStride[3] = {81, 9, 1};
 
@@ -400,7 +407,7 @@ std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec
         // pose only, the start point already lay inside such a solid, the walk was skipped,
         // and the push sent particles more than half a wall deep out the far side (the
         // bottle at voxel 5 mm lost 1.2% of its liquid through its base in 2 s).
-        double best_t = inf, phi_end = set.walls.phi(x);
+        double best_t = inf, phi_end = walls_phi(set.walls, x);
         int best = -2;  // -2: no hit, -1: walls, k: solid k
         Eigen::Vector3d hit_local = Eigen::Vector3d::Zero(), stop_local = Eigen::Vector3d::Zero();
         const Eigen::Vector3d mid = 0.5 * (x0 + x);
@@ -473,13 +480,13 @@ std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec
             j += 1 + clear_after(vj);
           }
         }
-        if (set.walls.enabled && set.walls.phi(x0) >= 0 && set.walls.phi(x) < 0) {  // static walls: the world path
+        if (set.walls.enabled && walls_phi(set.walls, x0) >= 0 && walls_phi(set.walls, x) < 0) {  // static walls: the world path
           const int n = std::max(1, static_cast<int>(std::ceil((x - x0).norm() / step)));
           for (int j = 1; j <= n; ++j) {
             const double t = static_cast<double>(j - 1) / n;
             if (t >= best_t) break;
             const Eigen::Vector3d xj = j == n ? x : Eigen::Vector3d(x0 + (x - x0) * (static_cast<double>(j) / n));
-            if (set.walls.phi(xj) < 0) {
+            if (walls_phi(set.walls, xj) < 0) {
               best_t = t;
               best = -1;
               hit_local = xj;
