@@ -367,27 +367,39 @@ std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec
   const SolidSet& start = begin ? *begin : set;
   std::atomic<std::size_t> stuck{0};  // an integer count: exact whatever the order
   const double inf = std::numeric_limits<double>::infinity();
-  // The world cull of the path walk below, for the solids whose pose is the same at the
-  // substep's start and end (the glass and the table; with slope_skip only, false being
-  // the reference). The walk's first test, whether the box of the path's local end points
-  // p0, p1 meets the band's local box lb, and its box test of the end point (in_box) are
-  // both false when the path's world midpoint m lies farther than r + margin from the
-  // solid's world box (world_bounds, the box of lb's corners carried to the world): the box
-  // of p0 and p1 has the segment p0 p1 as its diagonal, so it lies within |p1 - p0| / 2 <= r
-  // (half the path's L1 length) of the segment's midpoint, which is m carried to the solid's
-  // frame; `margin`, a billionth of the coordinates' scale, covers the rounding of both
-  // transforms and of m. Skipping such a solid is then exact: the walk did nothing for it.
-  // It saves the two transforms and the box tests per particle (cup mu 0.5, 700 steps: the
-  // glass's band box held 18% of the particle-substeps, the table's 6%).
-  std::vector<uint8_t> cull(set.solids.size(), 0);
-  std::vector<double> cull_scale(set.solids.size(), 0.0);
-  for (std::size_t k = 0; k < set.solids.size(); ++k) {
+  // The world cull of the path walk below (with slope_skip only, false being the
+  // reference). The walk's first test for solid k, whether the box of the path's local end
+  // points p0, p1 meets the band's local box lb, and its box test of the end point (in_box)
+  // are both false when a ball that holds the box of p0 and p1, carried to the world, misses
+  // the solid's world box wb (world_bounds: the box of lb's corners at the end pose, so it
+  // holds lb's image); skipping the solid is then exact (the walk did nothing for it).
+  // - Same pose at both ends (the glass and the table): the box has the segment p0 p1 as its
+  //   diagonal, so it lies within |p1 - p0| / 2 <= r (half the path's L1 length) of the
+  //   segment's midpoint, the image of the world midpoint m: the test is |m - wb| > r.
+  // - A moving solid (the cup): the box lies within |p1 - p0| of p1, the image of x at the
+  //   end pose, and p1 - p0 = R1^T (x - x0) + R1^T (t0 - t1) + (R1^T - R0^T)(x0 - t0), so
+  //   |p1 - p0| <= |x - x0| + |t1 - t0| + 2 sin(theta / 2) |x0 - t0| with theta the angle of
+  //   R1 R0^T (sin(theta / 2) = |vec(q1 q0*)|): the test is |x - wb| > that (L1 norms for
+  //   the norms, larger).
+  // `margin`, a billionth of the coordinates' scale, covers the rounding of the transforms,
+  // of the quaternions' norms and of the bound. It saves two transforms and the box tests
+  // per particle and solid (cup mu 0.5, 700 steps: the glass's band box held 18% of the
+  // particle-substeps, the table's 6%; once the stream reaches the glass most particles
+  // are far from the cup).
+  const std::size_t ns = set.solids.size();
+  std::vector<uint8_t> cull(ns, 0);  // 0: no cull, 1: same pose, 2: moving
+  std::vector<double> cull_scale(ns, 0.0), cull_shift(ns, 0.0), cull_chord(ns, 0.0);
+  for (std::size_t k = 0; k < ns; ++k) {
     const Pose& pe = set.solids[k].pose;
     const Pose& pb = start.solids[k].pose;
-    cull[k] = slope_skip && pe.translation == pb.translation && pe.rotation.coeffs() == pb.rotation.coeffs();
+    const bool same = pe.translation == pb.translation && pe.rotation.coeffs() == pb.rotation.coeffs();
+    cull[k] = !slope_skip ? 0 : same ? 1 : 2;
     const Eigen::AlignedBox3d& lb = set.solids[k].level_set->bounds();
-    cull_scale[k] = 1.0 + pe.translation.cwiseAbs().maxCoeff() + lb.min().cwiseAbs().maxCoeff() +
-                    lb.max().cwiseAbs().maxCoeff();
+    cull_scale[k] = 1.0 + std::max(pe.translation.cwiseAbs().maxCoeff(), pb.translation.cwiseAbs().maxCoeff()) +
+                    lb.min().cwiseAbs().maxCoeff() + lb.max().cwiseAbs().maxCoeff();
+    cull_shift[k] = (pe.translation - pb.translation).cwiseAbs().sum();
+    cull_chord[k] = 2.0 * (pe.rotation * pb.rotation.conjugate()).vec().cwiseAbs().sum();
+    if (!std::isfinite(cull_scale[k] + cull_shift[k] + cull_chord[k])) cull[k] = 0;
   }
   auto body = [&](const tbb::blocked_range<std::size_t>& r) {
     Samplers smp(set);
@@ -415,10 +427,16 @@ std::size_t push_out_of_solids(const SolidSet& set, double margin, std::span<Vec
         for (std::size_t k = 0; k < set.solids.size(); ++k) {
           const SolidInstance& se = set.solids[k];
           const SolidInstance& sb = start.solids[k];
-          if (cull[k]) {  // see `cull` above
+          if (cull[k] == 1) {  // see `cull` above
             const Eigen::AlignedBox3d& wb = se.world_bounds;
             const double gap = (wb.min() - mid).cwiseMax(mid - wb.max()).cwiseMax(0.0).squaredNorm();
             const double reach = half + 1e-9 * (cull_scale[k] + mid.cwiseAbs().maxCoeff() + half);
+            if (gap > reach * reach) continue;
+          } else if (cull[k] == 2) {
+            const Eigen::AlignedBox3d& wb = se.world_bounds;
+            const double gap = (wb.min() - x).cwiseMax(x - wb.max()).cwiseMax(0.0).squaredNorm();
+            const double bound = 2.0 * half + cull_shift[k] + cull_chord[k] * (x0 - sb.pose.translation).cwiseAbs().sum();
+            const double reach = bound + 1e-9 * (cull_scale[k] + x.cwiseAbs().maxCoeff() + x0.cwiseAbs().maxCoeff() + bound);
             if (gap > reach * reach) continue;
           }
           const Eigen::Vector3d p1 = se.pose.to_local(x);
