@@ -37,6 +37,7 @@
 #include "io/scene_to_problem.h"
 #include "io/trajectory_io.h"
 #include "engine/fluid_state.h"
+#include "engine/state_hash.h"
 #include "kernels/level_set.h"
 #include "kernels/solids.h"
 #include "planner/initialization.h"
@@ -154,16 +155,11 @@ int run_engine_only(const planner::PouringProblem& problem, const planner::Liqui
   }
   std::printf("cfl: %ld substeps in %zu steps (%ld steps split), max cfl %.2f voxels, %zu overruns (particle-substeps > %.1f)\n",
               substeps, sim.state().history.size(), split_steps, max_cfl, overruns, model->cfl);
-  // The particles' bits at the end (FNV-1a over positions and velocities): two builds that
-  // claim bitwise-equal kernels must print the same hash.
-  uint64_t hash = 1469598103934665603ull;
-  auto mix = [&hash](const std::vector<kernels::Vec3f>& v) {
-    const auto* b = reinterpret_cast<const unsigned char*>(v.data());
-    for (std::size_t i = 0; i < v.size() * sizeof(kernels::Vec3f); ++i) hash = (hash ^ b[i]) * 1099511628211ull;
-  };
-  mix(sim.state().position);
-  mix(sim.state().velocity);
-  std::printf("state hash %016llx after %zu steps\n", static_cast<unsigned long long>(hash), sim.state().history.size());
+  // The particles' bits at the end (engine/state_hash.h): two builds that claim
+  // bitwise-equal kernels must print the same hash.
+  std::printf("state hash %s after %zu steps\n",
+              engine::state_hash_hex(engine::particle_state_hash(sim.state().position, sim.state().velocity)).c_str(),
+              sim.state().history.size());
   return 0;
 }
 

@@ -5,16 +5,17 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
-#include <cstdint>
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
+#include <string>
 #include <vector>
 
 #include "engine/faults.h"
 #include "engine/scenes.h"
 #include "engine/simulator.h"
+#include "engine/state_hash.h"
 #include "io/plan_record_io.h"
 #include "kernels/viscosity_solve.h"
 #include "tools/cli.h"
@@ -65,18 +66,9 @@ int run_dambreak(const DamBreakOptions& o) {
       node_ms[static_cast<std::size_t>(k)].push_back(st.node_seconds[static_cast<std::size_t>(k)] * 1e3);
   }
   sim.flush();
-  // The particles' bits at the end (FNV-1a over positions, then velocities, as
-  // bench/pour_bench prints it): two builds whose kernels claim to be bitwise equal must
-  // give the same hash for the same --voxel, --steps and --viscosity at any thread count.
-  uint64_t hash = 1469598103934665603ull;
-  auto mix = [&hash](const std::vector<kernels::Vec3f>& v) {
-    const auto* b = reinterpret_cast<const unsigned char*>(v.data());
-    for (std::size_t i = 0; i < v.size() * sizeof(kernels::Vec3f); ++i) hash = (hash ^ b[i]) * 1099511628211ull;
-  };
-  mix(sim.state().position);
-  mix(sim.state().velocity);
-  char hash_hex[17];
-  std::snprintf(hash_hex, sizeof hash_hex, "%016llx", static_cast<unsigned long long>(hash));
+  // The particles' bits at the end (engine/state_hash.h): the same for the same --voxel,
+  // --steps and --viscosity at any thread count, and across bitwise-equal builds.
+  const std::string hash_hex = engine::state_hash_hex(engine::particle_state_hash(sim.state().position, sim.state().velocity));
   nlohmann::json j;
   j["particles"] = particles;
   j["ms_per_step"] = median_or_zero(ms);
@@ -114,7 +106,7 @@ int run_dambreak(const DamBreakOptions& o) {
     std::printf("  active voxels          %.0f\n", median_or_zero(act));
     std::printf("  peak RSS               %.1f MiB\n", static_cast<double>(peak_rss_bytes()) / (1 << 20));
     std::printf("  state bytes/particle   %.0f\n", j["state_bytes_per_particle"].get<double>());
-    std::printf("  state hash             %s (positions and velocities after %d steps)\n", hash_hex, o.steps);
+    std::printf("  state hash             %s (positions and velocities after %d steps)\n", hash_hex.c_str(), o.steps);
     for (int k = 0; k < engine::kNodeCount; ++k)
       std::printf("    %-20s %.2f ms\n", engine::node_name(static_cast<engine::Node>(k)),
                   median_or_zero(node_ms[static_cast<std::size_t>(k)]));

@@ -216,6 +216,28 @@ TEST(PushOut, WallMovingIntoAParticleKeepsItOnItsSide) {
 }
 
 
+
+// push_out_of_solids with the slope skip and the world culls (serial and threaded) against
+// the full walk (slope_skip = false, serial), bitwise: positions, velocities and the stuck
+// count. The set-up must move at least 2000 particles, so that the comparison covers pushes.
+static void expect_push_out_is_the_full_walk(const SolidSet& start, const SolidSet& end, double h,
+                                             const std::vector<Vec3f>& previous, const std::vector<Vec3f>& pos,
+                                             const std::vector<Vec3f>& vel) {
+  std::vector<Vec3f> ref_pos = pos, ref_vel = vel;
+  const std::size_t ref_stuck = push_out_of_solids(end, 0.1 * h, ref_pos, ref_vel, false, previous, 0.25 * h, &start, false);
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < pos.size(); ++i) moved += ref_pos[i].x != pos[i].x || ref_pos[i].z != pos[i].z ? 1 : 0;
+  EXPECT_GT(moved, 2000u) << "the set-up pushes or stops particles";
+  for (const bool threaded : {false, true}) {
+    std::vector<Vec3f> p = pos, v = vel;
+    EXPECT_EQ(push_out_of_solids(end, 0.1 * h, p, v, threaded, previous, 0.25 * h, &start), ref_stuck);
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      ASSERT_EQ(std::memcmp(&p[i], &ref_pos[i], sizeof(Vec3f)), 0) << "particle " << i;
+      ASSERT_EQ(std::memcmp(&v[i], &ref_vel[i], sizeof(Vec3f)), 0) << "particle " << i;
+    }
+  }
+}
+
 // The slope skip (push_out_of_solids' default) against sampling every point of every path
 // (slope_skip = false, the definition): bitwise the same positions, velocities and stuck
 // count for particles in a cup that moves and turns within the substep (begin and end
@@ -246,19 +268,7 @@ TEST(PushOut, SlopeSkipIsBitwiseTheFullWalk) {
     pos.push_back({static_cast<float>(x1.x()), static_cast<float>(x1.y()), static_cast<float>(x1.z())});
     vel.push_back({static_cast<float>(dir.x()), static_cast<float>(dir.y()), static_cast<float>(dir.z())});
   }
-  std::vector<Vec3f> ref_pos = pos, ref_vel = vel;
-  const std::size_t ref_stuck = push_out_of_solids(end, 0.1 * h, ref_pos, ref_vel, false, previous, 0.25 * h, &start, false);
-  std::size_t moved = 0;
-  for (std::size_t i = 0; i < pos.size(); ++i) moved += ref_pos[i].x != pos[i].x || ref_pos[i].z != pos[i].z ? 1 : 0;
-  EXPECT_GT(moved, 2000u) << "the set-up pushes or stops particles";
-  for (const bool threaded : {false, true}) {
-    std::vector<Vec3f> p = pos, v = vel;
-    EXPECT_EQ(push_out_of_solids(end, 0.1 * h, p, v, threaded, previous, 0.25 * h, &start), ref_stuck);
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      ASSERT_EQ(std::memcmp(&p[i], &ref_pos[i], sizeof(Vec3f)), 0) << "particle " << i;
-      ASSERT_EQ(std::memcmp(&v[i], &ref_vel[i], sizeof(Vec3f)), 0) << "particle " << i;
-    }
-  }
+  expect_push_out_is_the_full_walk(start, end, h, previous, pos, vel);
 }
 
 // The static solids' node cache (kernels/solid_node_cache.h) against sampling every node
@@ -375,19 +385,7 @@ TEST(PushOut, StaticSolidCullIsBitwiseTheFullWalk) {
     pos.push_back({static_cast<float>(x1.x()), static_cast<float>(x1.y()), static_cast<float>(x1.z())});
     vel.push_back({static_cast<float>(dir.x()), static_cast<float>(dir.y()), static_cast<float>(dir.z())});
   }
-  std::vector<Vec3f> ref_pos = pos, ref_vel = vel;
-  const std::size_t ref_stuck = push_out_of_solids(end, 0.1 * h, ref_pos, ref_vel, false, previous, 0.25 * h, &start, false);
-  std::size_t moved = 0;
-  for (std::size_t i = 0; i < pos.size(); ++i) moved += ref_pos[i].x != pos[i].x || ref_pos[i].z != pos[i].z ? 1 : 0;
-  EXPECT_GT(moved, 2000u) << "the set-up pushes or stops particles";
-  for (const bool threaded : {false, true}) {
-    std::vector<Vec3f> p = pos, v = vel;
-    EXPECT_EQ(push_out_of_solids(end, 0.1 * h, p, v, threaded, previous, 0.25 * h, &start), ref_stuck);
-    for (std::size_t i = 0; i < p.size(); ++i) {
-      ASSERT_EQ(std::memcmp(&p[i], &ref_pos[i], sizeof(Vec3f)), 0) << "particle " << i;
-      ASSERT_EQ(std::memcmp(&v[i], &ref_vel[i], sizeof(Vec3f)), 0) << "particle " << i;
-    }
-  }
+  expect_push_out_is_the_full_walk(start, end, h, previous, pos, vel);
 }
 
 // Every active face's fraction and solid velocity against their definition, computed here
