@@ -20,6 +20,7 @@ struct Globals {
   int threads = 0;                 // 0: all cores (oneTBB's default)
   std::string log_level = "info";  // trace, debug, info, warn, error
   bool quiet = false;              // errors only; no progress display
+  std::vector<int> cpus;           // --cpus: run on these logical CPUs only (empty: as started)
 };
 
 struct Command {

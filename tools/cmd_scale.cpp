@@ -16,13 +16,18 @@
 // --voxel V --json`), so that its peak RSS is its own and oneTBB's thread cap is set once
 // per process. Points run interleaved (for each particle count: repeat r, each thread
 // count) so that a change in the machine's load hits all thread counts alike; each
-// figure is the median over --repeats runs.
+// figure is the median over --repeats runs. Parallel efficiency is reported three ways:
+// from the medians (t1 / (T tT)); paired (the median of that ratio within each repeat);
+// and with --per-core, against the capacity of the cores measured one by one (a 1-thread
+// run pinned to each core per particle count, `decant --cpus K`): on a machine whose cores
+// differ in speed, the classical figure charges the slower core to the parallel code.
 //
 // Outputs in --out: scale.csv (one row per point), scale_time.png (ms per step against
 // particles, log-log, one line per thread count, with a linear reference) and
 // scale_memory.png (peak-RSS and engine-state bytes per particle); a JSON summary on
 // stdout with the issue's three checks (time grows no faster than linearly, memory per
 // particle falls or stays flat, parallel efficiency on 2 threads >= 85% from 10^5 up).
+#include <sched.h>
 #include <tbb/info.h>
 
 #include <algorithm>
@@ -67,6 +72,7 @@ struct ScaleOptions {
   std::string scene;         // a pour instead of the dam break
   std::string trajectory;    // with --scene: its CSV (default: the initialization's Q_C2)
   double point = 0;          // internal: run one pour point (this many particles) here
+  bool per_core = false;     // also 1-thread runs pinned to each core (--per-core)
 };
 
 // The dam break seeds 8 particles per voxel in two blocks of 0.421875 m^3 in total each:
@@ -76,15 +82,18 @@ double voxel_for(double particles) { return std::cbrt(6.75 / particles); }
 // Runs one point in a child process and returns its `bench dambreak --json` object, plus
 // "cpu_seconds": the child's CPU time (whole run, set-up included), a figure that a loaded
 // machine inflates far less than wall time.
-nlohmann::json run_point(const std::filesystem::path& exe, int threads, double voxel, int steps, double viscosity,
-                         const ScaleOptions& o, double particles, const std::filesystem::path& trajectory) {
+nlohmann::json run_point(const std::filesystem::path& exe, int threads, int core, double voxel, int steps,
+                         double viscosity, const ScaleOptions& o, double particles,
+                         const std::filesystem::path& trajectory) {
   std::ostringstream cmd;
   cmd.precision(17);
+  cmd << '"' << exe.string() << '"';
+  if (core >= 0) cmd << " --cpus " << core;
   if (o.scene.empty())
-    cmd << '"' << exe.string() << "\" --quiet --threads " << threads << " bench dambreak --voxel " << voxel
+    cmd << " --quiet --threads " << threads << " bench dambreak --voxel " << voxel
         << " --steps " << steps << " --viscosity " << viscosity << " --json";
   else
-    cmd << '"' << exe.string() << "\" --quiet --threads " << threads << " scale --scene \"" << o.scene
+    cmd << " --quiet --threads " << threads << " scale --scene \"" << o.scene
         << "\" --trajectory \"" << trajectory.string() << "\" --point " << particles << " --steps " << steps;
   spdlog::debug("scale: {}", cmd.str());
   const double cpu0 = children_cpu_seconds();
@@ -106,12 +115,14 @@ struct Point {
   double target = 0;  // requested particle count
   double voxel = 0;
   int threads = 1;
+  int core = -1;      // >= 0: a 1-thread run pinned to this logical CPU (--per-core)
   std::vector<nlohmann::json> runs;
   std::vector<double> loads;
   // medians
   double particles = 0, ms = 0, ms_min = 0, ms_max = 0, us = 0, substeps = 0, iterations = 0, tolerance = 0,
          active = 0, rss = 0, state_bpp = 0, efficiency = std::nan(""), load = 0, cpu = 0,
-         cpu_efficiency = std::nan("");
+         cpu_efficiency = std::nan(""), paired_efficiency = std::nan(""), capacity_efficiency = std::nan("");
+  std::vector<double> runs_ms;  // each run's median ms per step, in run order
 };
 
 void summarize(Point& p) {
@@ -128,6 +139,7 @@ void summarize(Point& p) {
   }
   p.particles = p.runs.front()["particles"].get<double>();
   p.tolerance = p.runs.front()["tolerance"].get<double>();
+  p.runs_ms = ms;
   p.ms = median(ms);
   p.ms_min = *std::min_element(ms.begin(), ms.end());
   p.ms_max = *std::max_element(ms.begin(), ms.end());
@@ -232,6 +244,17 @@ int run_scale(const ScaleOptions& o) {
     trajectory = std::filesystem::absolute(trajectory);
   }
 
+  // --per-core: the logical CPUs this process may run on, one pinned 1-thread point each.
+  std::vector<int> cores;
+  if (o.per_core) {
+    cpu_set_t allowed;
+    CPU_ZERO(&allowed);
+    DECANT_CHECK(sched_getaffinity(0, sizeof(allowed), &allowed) == 0, "decant scale --per-core: could not read the CPU affinity");
+    for (int c = 0; c < CPU_SETSIZE; ++c)
+      if (CPU_ISSET(c, &allowed)) cores.push_back(c);
+  }
+  // Per particle count: one point per thread count, then one per pinned core.
+  const std::size_t stride = threads.size() + cores.size();
   const int np = o.max_particles > o.min_particles ? std::max(o.points, 2) : 1;
   std::vector<Point> pts;
   for (int k = 0; k < np; ++k) {
@@ -244,44 +267,78 @@ int run_scale(const ScaleOptions& o) {
       p.threads = t;
       pts.push_back(p);
     }
+    for (int c : cores) {
+      Point p;
+      p.target = n;
+      p.voxel = voxel_for(n);
+      p.core = c;
+      pts.push_back(p);
+    }
   }
   spdlog::info("decant scale: {} particle counts x {} thread counts x {} repeats, {} steps each (load average {:.1f})",
                np, threads.size(), o.repeats, o.steps, load_average());
-  for (std::size_t base = 0; base < pts.size(); base += threads.size())
+  for (std::size_t base = 0; base < pts.size(); base += stride)
     for (int r = 0; r < o.repeats; ++r)
-      for (std::size_t k = base; k < base + threads.size(); ++k) {
+      for (std::size_t k = base; k < base + stride; ++k) {
         Point& p = pts[k];
         p.loads.push_back(load_average());
-        p.runs.push_back(run_point(exe, p.threads, p.voxel, o.steps, o.viscosity, o, p.target, trajectory));
-        spdlog::info("  {:>8.0f} particles, {} thread(s), run {}: {:.2f} ms/step", p.runs.back()["particles"].get<double>(),
-                     p.threads, r + 1, p.runs.back()["ms_per_step"].get<double>());
+        p.runs.push_back(run_point(exe, p.threads, p.core, p.voxel, o.steps, o.viscosity, o, p.target, trajectory));
+        spdlog::info("  {:>8.0f} particles, {} thread(s){}, run {}: {:.2f} ms/step", p.runs.back()["particles"].get<double>(),
+                     p.threads, p.core >= 0 ? fmt::format(" on CPU {}", p.core) : "", r + 1,
+                     p.runs.back()["ms_per_step"].get<double>());
       }
   for (Point& p : pts) summarize(p);
-  // Parallel efficiency E(T) = t(1) / (T t(T)) at the same particle count (needs a 1-thread run).
-  for (std::size_t base = 0; base < pts.size(); base += threads.size()) {
+  for (std::size_t base = 0; base < pts.size(); base += stride) {
+    // Parallel efficiency E(T) = t(1) / (T t(T)) at the same particle count (needs a
+    // 1-thread run), from the medians; `paired`: the median over the repeats of the same
+    // ratio within each repeat, whose runs follow each other within seconds, so that a
+    // change of the machine's speed between repeats (on this project's VM the same run
+    // varied 25-37 ms per step from minute to minute) cancels in each ratio.
     const Point& one = pts[base];
-    for (std::size_t k = base; k < base + threads.size(); ++k)
+    // With --per-core, the capacity of T threads is that of the T fastest cores, each at
+    // its own 1-thread speed: t_cap = 1 / sum(1 / t1_core); capacity efficiency = t_cap /
+    // t(T). It equals E(T) when the cores are alike and stays a fair figure when they are
+    // not (a VM core shared with a noisy neighbour, or a laptop's big and little cores).
+    std::vector<double> core_ms;
+    for (std::size_t k = base + threads.size(); k < base + stride; ++k) core_ms.push_back(pts[k].ms);
+    std::sort(core_ms.begin(), core_ms.end());
+    for (std::size_t k = base; k < base + threads.size(); ++k) {
+      Point& p = pts[k];
+      if (!core_ms.empty()) {
+        double rate = 0;
+        for (std::size_t c = 0; c < core_ms.size() && c < static_cast<std::size_t>(p.threads); ++c) rate += 1 / core_ms[c];
+        p.capacity_efficiency = 1 / rate / p.ms;
+      }
       if (one.threads == 1) {
-        pts[k].efficiency = one.ms / (pts[k].threads * pts[k].ms);
+        std::vector<double> ratio;
+        for (std::size_t r = 0; r < p.runs_ms.size() && r < one.runs_ms.size(); ++r)
+          ratio.push_back(one.runs_ms[r] / (p.threads * p.runs_ms[r]));
+        p.paired_efficiency = median(ratio);
+        p.efficiency = one.ms / (p.threads * p.ms);
         // The work inflation of T threads (CPU time of 1 thread over that of T): what the
         // wall-clock efficiency would be on idle cores. On a loaded machine a second thread
         // gets no second core, so the wall figure says little; this one still does.
-        pts[k].cpu_efficiency = one.cpu / pts[k].cpu;
+        p.cpu_efficiency = one.cpu / p.cpu;
       }
+    }
   }
 
   // CSV.
   io::write_file_atomically(dir / "scale.csv", [&](std::ostream& f) {
     f << "particles,voxel_m,threads,steps,repeats,ms_per_step,ms_per_step_min,ms_per_step_max,us_per_particle_step,"
          "substeps,pressure_iterations,pressure_tolerance,active_voxels,peak_rss_bytes,rss_bytes_per_particle,"
-         "state_bytes_per_particle,parallel_efficiency,load_average,child_cpu_seconds,cpu_efficiency\n";
+         "state_bytes_per_particle,parallel_efficiency,load_average,child_cpu_seconds,cpu_efficiency,cpu,"
+         "parallel_efficiency_paired,capacity_efficiency\n";
     f.precision(6);
-    for (const Point& p : pts)
+    for (const Point& p : pts) {
       f << static_cast<long>(p.particles) << ',' << p.voxel << ',' << p.threads << ',' << o.steps << ',' << o.repeats
         << ',' << p.ms << ',' << p.ms_min << ',' << p.ms_max << ',' << p.us << ',' << p.substeps << ','
         << p.iterations << ',' << p.tolerance << ',' << static_cast<long>(p.active) << ','
         << static_cast<long>(p.rss) << ',' << p.rss / p.particles << ',' << p.state_bpp << ',' << p.efficiency
-        << ',' << p.load << ',' << p.cpu << ',' << p.cpu_efficiency << '\n';
+        << ',' << p.load << ',' << p.cpu << ',' << p.cpu_efficiency << ',';
+      if (p.core >= 0) f << p.core;  // empty: not pinned
+      f << ',' << p.paired_efficiency << ',' << p.capacity_efficiency << '\n';
+    }
   });
 
   // Plots and checks, one series per thread count.
@@ -294,18 +351,22 @@ int run_scale(const ScaleOptions& o) {
   mem_plot.x = {"particles", true};
   mem_plot.y = {"bytes per particle", true};
   nlohmann::json checks = nlohmann::json::object();
-  double worst_time_slope = -1e30, worst_mem_slope = -1e30, worst_eff = 1e30;
+  double worst_time_slope = -1e30, worst_mem_slope = -1e30, worst_eff = 1e30, worst_paired = 1e30,
+         worst_capacity = 1e30;
   for (std::size_t ti = 0; ti < threads.size(); ++ti) {
     std::vector<double> x, ms, rss, st;
-    for (std::size_t k = ti; k < pts.size(); k += threads.size()) {
+    for (std::size_t k = ti; k < pts.size(); k += stride) {
       x.push_back(pts[k].particles);
       ms.push_back(pts[k].ms);
       rss.push_back(pts[k].rss / pts[k].particles);
       st.push_back(pts[k].state_bpp);
       // The point asked for 10^5 counts as 10^5 although the seeding's discretisation gives
       // the dam break 99,817 particles there (a filter on the seeded count dropped it).
-      if (threads[ti] == 2 && pts[k].target >= 1e5 * (1 - 1e-9) && std::isfinite(pts[k].efficiency))
+      if (threads[ti] == 2 && pts[k].target >= 1e5 * (1 - 1e-9) && std::isfinite(pts[k].efficiency)) {
         worst_eff = std::min(worst_eff, pts[k].efficiency);
+        worst_paired = std::min(worst_paired, pts[k].paired_efficiency);
+        if (std::isfinite(pts[k].capacity_efficiency)) worst_capacity = std::min(worst_capacity, pts[k].capacity_efficiency);
+      }
     }
     const std::string label = std::to_string(threads[ti]) + (threads[ti] == 1 ? " thread" : " threads");
     time_plot.series.push_back({label, x, ms});
@@ -324,7 +385,7 @@ int run_scale(const ScaleOptions& o) {
   }
   if (!pts.empty() && np >= 2) {
     std::vector<double> x, y;
-    for (std::size_t k = 0; k < pts.size(); k += threads.size()) {
+    for (std::size_t k = 0; k < pts.size(); k += stride) {
       x.push_back(pts[k].particles);
       y.push_back(pts[0].ms * pts[k].particles / pts[0].particles);
     }
@@ -342,9 +403,14 @@ int run_scale(const ScaleOptions& o) {
   j["viscosity"] = viscosity;
   j["study"] = o.scene.empty() ? "dam break" : std::filesystem::absolute(o.scene).string();
   j["points"] = nlohmann::json::array();
+  auto finite_or_null = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
   for (const Point& p : pts)
     j["points"].push_back({{"particles", static_cast<long>(p.particles)},
                            {"threads", p.threads},
+                           {"cpu", p.core >= 0 ? nlohmann::json(p.core) : nlohmann::json()},
+                           {"runs_ms_per_step", p.runs_ms},
+                           {"parallel_efficiency_paired", finite_or_null(p.paired_efficiency)},
+                           {"capacity_efficiency", finite_or_null(p.capacity_efficiency)},
                            {"ms_per_step", p.ms},
                            {"us_per_particle_step", p.us},
                            {"pressure_iterations", p.iterations},
@@ -366,6 +432,8 @@ int run_scale(const ScaleOptions& o) {
   if (worst_eff < 1e30) {
     j["efficiency_2_threads_min_at_1e5_up"] = worst_eff;
     j["efficiency_target_met"] = worst_eff >= 0.85;
+    j["paired_efficiency_2_threads_min_at_1e5_up"] = worst_paired;
+    if (worst_capacity < 1e30) j["capacity_efficiency_2_threads_min_at_1e5_up"] = worst_capacity;
   }
   std::cout << j.dump(2) << std::endl;
   return kExitOk;
@@ -394,6 +462,8 @@ void add_scale_command(Cli& cli) {
       ->check(CLI::ExistingFile);
   app->add_option("--trajectory", o->trajectory, "With --scene: the trajectory CSV (default: the initialization's Q_C2)")
       ->check(CLI::ExistingFile);
+  app->add_flag("--per-core", o->per_core,
+                "Also a 1-thread run pinned to each core per particle count: each core's speed and the capacity efficiency");
   app->add_option("--point", o->point, "Internal: one pour point with this many particles, in this process")
       ->check(CLI::Range(1.0, 1e8))
       ->group("");

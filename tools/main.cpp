@@ -3,15 +3,46 @@
 #include <spdlog/spdlog.h>
 #include <tbb/global_control.h>
 
+#include <sched.h>
+
 #include <exception>
 #include <iostream>
 #include <memory>
+#include <string>
 
 #include "engine/version.h"
 #include "kernels/error.h"
 #include "tools/cli.h"
 
 namespace {
+
+// --cpus: pins the process to the given logical CPUs before oneTBB starts (its default
+// thread count follows the affinity mask, so --cpus 1 alone means one thread). For
+// benchmarks: a 1-thread run pinned to each core in turn shows whether the cores are
+// equally fast (on this project's VM they were not: the dam break at 10^5 particles ran
+// 48-54 ms per step on CPU 0 and 37 ms on CPU 1 in the same minutes), which a parallel
+// efficiency measured against an unpinned 1-thread run cannot tell apart from poor scaling.
+// Returns an error message, or "" on success.
+std::string pin_to_cpus(const std::vector<int>& cpus) {
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (sched_getaffinity(0, sizeof(allowed), &allowed) != 0) return "--cpus: could not read this process's CPU affinity";
+  std::string list;
+  for (int c = 0; c < CPU_SETSIZE; ++c)
+    if (CPU_ISSET(c, &allowed)) {
+      if (!list.empty()) list += ',';
+      list += std::to_string(c);
+    }
+  cpu_set_t want;
+  CPU_ZERO(&want);
+  for (int c : cpus) {
+    if (c < 0 || c >= CPU_SETSIZE || !CPU_ISSET(c, &allowed))
+      return "--cpus: CPU " + std::to_string(c) + " is not available to this process; expected some of " + list;
+    CPU_SET(c, &want);
+  }
+  if (sched_setaffinity(0, sizeof(want), &want) != 0) return "--cpus: sched_setaffinity failed";
+  return "";
+}
 
 int run(int argc, char** argv) {
   using namespace decant::cli;
@@ -26,6 +57,9 @@ int run(int argc, char** argv) {
   app.add_option("--log-level", g.log_level, "Log level on stderr")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
   app.add_flag("--quiet,-q", g.quiet, "Log errors only; no progress display");
+  app.add_option("--cpus", g.cpus, "Run on these logical CPUs only, e.g. 0 or 0,1 (benchmarks: per-core speed)")
+      ->delimiter(',')
+      ->check(CLI::Range(0, 1 << 20));
   add_all_commands(cli);
 
   try {
@@ -41,6 +75,13 @@ int run(int argc, char** argv) {
   spdlog::set_level(g.quiet ? spdlog::level::err : spdlog::level::from_str(g.log_level));
   spdlog::set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
 
+  if (!g.cpus.empty()) {
+    const std::string err = pin_to_cpus(g.cpus);
+    if (!err.empty()) {
+      std::cerr << "decant: " << err << std::endl;
+      return kExitUsage;
+    }
+  }
   std::unique_ptr<tbb::global_control> threads;
   if (g.threads > 0)
     threads = std::make_unique<tbb::global_control>(

@@ -1,5 +1,6 @@
 // The `decant` executable's contract: --help, --version, and usage errors exit 2.
 #include <gtest/gtest.h>
+#include <sched.h>
 #include <sys/wait.h>
 
 #include <array>
@@ -44,6 +45,23 @@ TEST(Cli, InfoHonoursThreads) {
   auto r = run_decant("--threads 1 --quiet info");
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("\"requested\": 1"), std::string::npos) << r.out;
+}
+
+// --cpus pins the process before oneTBB starts: one CPU means oneTBB's default of one
+// thread (info's "tbb_default"); a CPU the process may not use is a usage error that
+// names the option and the CPUs there are (CPU 100000 exists on no machine this runs on).
+TEST(Cli, CpusPinsTheProcessAndRejectsAbsentCpus) {
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  ASSERT_EQ(sched_getaffinity(0, sizeof(allowed), &allowed), 0);
+  int first = 0;
+  while (!CPU_ISSET(first, &allowed)) ++first;
+  auto r = run_decant("--cpus " + std::to_string(first) + " --quiet info");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("\"tbb_default\": 1"), std::string::npos) << r.out;
+  r = run_decant("--cpus 100000 --quiet info");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--cpus: CPU 100000 is not available"), std::string::npos) << r.out;
 }
 
 // `decant bench dambreak --json` reports the viscous solve (issue 4): iterations > 0 and a

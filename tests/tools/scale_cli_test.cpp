@@ -2,15 +2,18 @@
 // count, one thread count, 2 steps: ~1 s): exit 0, a CSV row per point with the figures,
 // both plots, and a JSON summary; a bad range is a usage error.
 #include <gtest/gtest.h>
+#include <sched.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "run_decant.h"
 
@@ -62,6 +65,62 @@ TEST(ScaleCli, EfficiencyCheckIncludesThePointAskedForAtTenToTheFive) {
   ASSERT_TRUE(j.contains("efficiency_2_threads_min_at_1e5_up")) << r.out;
   EXPECT_EQ(j.at("efficiency_2_threads_min_at_1e5_up").get<double>(), two);
   EXPECT_EQ(j.at("efficiency_target_met").get<bool>(), two >= 0.85);
+  std::filesystem::remove_all(dir);
+}
+
+// --per-core: one pinned 1-thread point per CPU this process may use (JSON "cpu"), and
+// the 2-thread point's capacity efficiency, t_cap / t2 with t_cap = 1 / sum over the two
+// fastest cores of 1 / t1_core, recomputed here from the points' own medians; the paired
+// efficiency is the median over the repeats of t1[r] / (2 t2[r]) from "runs_ms_per_step"
+// (2 repeats: the mean of the two ratios). 1e4 particles, 2 steps, 2 repeats: ~4 s. The
+// tolerance 1e-12 (relative) is the order of the double sums.
+TEST(ScaleCli, PerCorePinsOnePointPerCoreAndReportsTheCapacityEfficiency) {
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  ASSERT_EQ(sched_getaffinity(0, sizeof(allowed), &allowed), 0);
+  const int ncores = CPU_COUNT(&allowed);
+  const auto dir = std::filesystem::temp_directory_path() / ("decant_scale_core_" + std::to_string(::getpid()));
+  const DecantRun r = run_decant("--quiet scale --min-particles 1e4 --max-particles 1e4 --points 1 --steps 2 "
+                                 "--repeats 2 --threads-list 1,2 --per-core --out " + dir.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+  const auto& pts = j.at("points");
+  ASSERT_EQ(pts.size(), static_cast<std::size_t>(2 + ncores)) << r.out;
+  std::vector<double> core_ms;
+  std::vector<int> cpus;
+  const nlohmann::json* one = nullptr;
+  const nlohmann::json* two = nullptr;
+  for (const auto& p : pts) {
+    ASSERT_EQ(p.at("runs_ms_per_step").size(), 2u);
+    if (!p.at("cpu").is_null()) {
+      EXPECT_EQ(p.at("threads").get<int>(), 1);
+      const int c = p.at("cpu").get<int>();
+      EXPECT_TRUE(CPU_ISSET(c, &allowed)) << c;
+      cpus.push_back(c);
+      core_ms.push_back(p.at("ms_per_step").get<double>());
+    } else if (p.at("threads").get<int>() == 1) {
+      one = &p;
+    } else {
+      two = &p;
+    }
+  }
+  ASSERT_TRUE(one && two);
+  std::sort(cpus.begin(), cpus.end());
+  EXPECT_EQ(std::unique(cpus.begin(), cpus.end()), cpus.end()) << "one point per core";
+  std::sort(core_ms.begin(), core_ms.end());
+  double rate = 0;
+  for (std::size_t c = 0; c < core_ms.size() && c < 2; ++c) rate += 1 / core_ms[c];
+  const double t2 = two->at("ms_per_step").get<double>();
+  EXPECT_NEAR(two->at("capacity_efficiency").get<double>(), 1 / rate / t2, 1e-12 / rate / t2);
+  const auto& r1 = one->at("runs_ms_per_step");
+  const auto& r2 = two->at("runs_ms_per_step");
+  const double paired = 0.5 * (r1[0].get<double>() / (2 * r2[0].get<double>()) +
+                               r1[1].get<double>() / (2 * r2[1].get<double>()));
+  EXPECT_NEAR(two->at("parallel_efficiency_paired").get<double>(), paired, 1e-12 * paired);
+  std::ifstream csv(dir / "scale.csv");
+  std::string header;
+  ASSERT_TRUE(std::getline(csv, header));
+  EXPECT_NE(header.find(",cpu,parallel_efficiency_paired,capacity_efficiency"), std::string::npos) << header;
   std::filesystem::remove_all(dir);
 }
 
