@@ -260,20 +260,16 @@ int run_scale(const ScaleOptions& o) {
   for (int k = 0; k < np; ++k) {
     const double n = np == 1 ? o.min_particles
                              : o.min_particles * std::pow(o.max_particles / o.min_particles, static_cast<double>(k) / (np - 1));
-    for (int t : threads) {
+    auto add = [&](int t, int core) {
       Point p;
       p.target = n;
       p.voxel = voxel_for(n);
       p.threads = t;
+      p.core = core;
       pts.push_back(p);
-    }
-    for (int c : cores) {
-      Point p;
-      p.target = n;
-      p.voxel = voxel_for(n);
-      p.core = c;
-      pts.push_back(p);
-    }
+    };
+    for (int t : threads) add(t, -1);
+    for (int c : cores) add(1, c);
   }
   spdlog::info("decant scale: {} particle counts x {} thread counts x {} repeats, {} steps each (load average {:.1f})",
                np, threads.size(), o.repeats, o.steps, load_average());

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <random>
 
 #include "kernels/solid_node_cache.h"
@@ -220,6 +221,27 @@ TEST(PushOut, WallMovingIntoAParticleKeepsItOnItsSide) {
 // push_out_of_solids with the slope skip and the world culls (serial and threaded) against
 // the full walk (slope_skip = false, serial), bitwise: positions, velocities and the stuck
 // count. The set-up must move at least 2000 particles, so that the comparison covers pushes.
+// The paper cup pour's solids at its scale (voxel 3 mm): a cup (radius 3 cm, height 6 cm,
+// wall 3 mm), a glass (2.5 cm, 5 cm, 2 mm) and a table top, each in its own frame.
+struct CupGlassTable {
+  std::shared_ptr<const LevelSet> cup, glass, table;
+};
+static CupGlassTable cup_glass_table() {
+  return {LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.03, 0.06, 0.003); },
+                                  Eigen::Vector3d(-0.04, -0.04, -0.01), Eigen::Vector3d(0.04, 0.04, 0.07), 0.002),
+          LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.025, 0.05, 0.002); },
+                                  Eigen::Vector3d(-0.03, -0.03, -0.01), Eigen::Vector3d(0.03, 0.03, 0.06), 0.0015),
+          LevelSet::from_function(
+              [](const Eigen::Vector3d& x) {
+                return sdf::box(x, Eigen::Vector3d(-0.2, -0.2, -0.02), Eigen::Vector3d(0.2, 0.2, 0.0));
+              },
+              Eigen::Vector3d(-0.21, -0.21, -0.03), Eigen::Vector3d(0.21, 0.21, 0.01), 0.004)};
+}
+
+static Vec3f to_vec3f(const Eigen::Vector3d& v) {
+  return {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
+}
+
 static void expect_push_out_is_the_full_walk(const SolidSet& start, const SolidSet& end, double h,
                                              const std::vector<Vec3f>& previous, const std::vector<Vec3f>& pos,
                                              const std::vector<Vec3f>& vel) {
@@ -264,9 +286,9 @@ TEST(PushOut, SlopeSkipIsBitwiseTheFullWalk) {
     Eigen::Vector3d dir(u(rng), u(rng), u(rng));
     const double len = (i % 3 == 0 ? 6.0 : 0.6) * h * w(rng);  // long paths and short
     const Eigen::Vector3d x1 = x0 + len * dir.normalized();
-    previous.push_back({static_cast<float>(x0.x()), static_cast<float>(x0.y()), static_cast<float>(x0.z())});
-    pos.push_back({static_cast<float>(x1.x()), static_cast<float>(x1.y()), static_cast<float>(x1.z())});
-    vel.push_back({static_cast<float>(dir.x()), static_cast<float>(dir.y()), static_cast<float>(dir.z())});
+    previous.push_back(to_vec3f(x0));
+    pos.push_back(to_vec3f(x1));
+    vel.push_back(to_vec3f(dir));
   }
   expect_push_out_is_the_full_walk(start, end, h, previous, pos, vel);
 }
@@ -279,13 +301,7 @@ TEST(PushOut, SlopeSkipIsBitwiseTheFullWalk) {
 // directly): the same bits again.
 TEST(SolidFaceFractions, StaticSolidNodeCacheIsBitwiseTheSampledNodes) {
   const double h = 0.003;
-  auto cup = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.03, 0.06, 0.003); },
-                                     Eigen::Vector3d(-0.04, -0.04, -0.01), Eigen::Vector3d(0.04, 0.04, 0.07), 0.002);
-  auto glass = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.025, 0.05, 0.002); },
-                                       Eigen::Vector3d(-0.03, -0.03, -0.01), Eigen::Vector3d(0.03, 0.03, 0.06), 0.0015);
-  auto table = LevelSet::from_function(
-      [](const Eigen::Vector3d& x) { return sdf::box(x, Eigen::Vector3d(-0.2, -0.2, -0.02), Eigen::Vector3d(0.2, 0.2, 0.0)); },
-      Eigen::Vector3d(-0.21, -0.21, -0.03), Eigen::Vector3d(0.21, 0.21, 0.01), 0.004);
+  const auto [cup, glass, table] = cup_glass_table();
   RigidMotion still;  // the glass: begin == end
   still.begin.translation = still.end.translation = Eigen::Vector3d(0.0, 0.0, 0.005);
   still.dt = 0.01;
@@ -351,13 +367,7 @@ TEST(SolidFaceFractions, StaticSolidNodeCacheIsBitwiseTheSampledNodes) {
 // across and far from each, on 1 and 2 threads.
 TEST(PushOut, StaticSolidCullIsBitwiseTheFullWalk) {
   const double h = 0.003;
-  auto cup = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.03, 0.06, 0.003); },
-                                     Eigen::Vector3d(-0.04, -0.04, -0.01), Eigen::Vector3d(0.04, 0.04, 0.07), 0.002);
-  auto glass = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.025, 0.05, 0.002); },
-                                       Eigen::Vector3d(-0.03, -0.03, -0.01), Eigen::Vector3d(0.03, 0.03, 0.06), 0.0015);
-  auto table = LevelSet::from_function(
-      [](const Eigen::Vector3d& x) { return sdf::box(x, Eigen::Vector3d(-0.2, -0.2, -0.02), Eigen::Vector3d(0.2, 0.2, 0.0)); },
-      Eigen::Vector3d(-0.21, -0.21, -0.03), Eigen::Vector3d(0.21, 0.21, 0.01), 0.004);
+  const auto [cup, glass, table] = cup_glass_table();
   RigidMotion m;
   m.begin.translation = Eigen::Vector3d(0.0, 0.0, 0.09);
   m.end.translation = Eigen::Vector3d(0.002, -0.001, 0.0895);
@@ -381,9 +391,9 @@ TEST(PushOut, StaticSolidCullIsBitwiseTheFullWalk) {
     Eigen::Vector3d dir(u(rng), u(rng), u(rng));
     const double len = (i % 3 == 0 ? 6.0 : 0.6) * h * w(rng);
     const Eigen::Vector3d x1 = x0 + len * dir.normalized();
-    previous.push_back({static_cast<float>(x0.x()), static_cast<float>(x0.y()), static_cast<float>(x0.z())});
-    pos.push_back({static_cast<float>(x1.x()), static_cast<float>(x1.y()), static_cast<float>(x1.z())});
-    vel.push_back({static_cast<float>(dir.x()), static_cast<float>(dir.y()), static_cast<float>(dir.z())});
+    previous.push_back(to_vec3f(x0));
+    pos.push_back(to_vec3f(x1));
+    vel.push_back(to_vec3f(dir));
   }
   expect_push_out_is_the_full_walk(start, end, h, previous, pos, vel);
 }
@@ -397,13 +407,7 @@ TEST(PushOut, StaticSolidCullIsBitwiseTheFullWalk) {
 // beside a glass and a table that do not move, over calls that fill and then read the cache.
 TEST(SolidFaceFractions, FacesEqualTheCornerDefinition) {
   const double h = 0.003;
-  auto cup = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.03, 0.06, 0.003); },
-                                     Eigen::Vector3d(-0.04, -0.04, -0.01), Eigen::Vector3d(0.04, 0.04, 0.07), 0.002);
-  auto glass = LevelSet::from_function([](const Eigen::Vector3d& x) { return sdf::cup(x, 0.025, 0.05, 0.002); },
-                                       Eigen::Vector3d(-0.03, -0.03, -0.01), Eigen::Vector3d(0.03, 0.03, 0.06), 0.0015);
-  auto table = LevelSet::from_function(
-      [](const Eigen::Vector3d& x) { return sdf::box(x, Eigen::Vector3d(-0.2, -0.2, -0.02), Eigen::Vector3d(0.2, 0.2, 0.0)); },
-      Eigen::Vector3d(-0.21, -0.21, -0.03), Eigen::Vector3d(0.21, 0.21, 0.01), 0.004);
+  const auto [cup, glass, table] = cup_glass_table();
   std::size_t cut = 0, moving = 0;
   for (int call = 0; call < 3; ++call) {
     RigidMotion m;
