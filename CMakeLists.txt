@@ -19,6 +19,22 @@ option(DECANT_TSAN "Build with ThreadSanitizer" OFF)
 option(DECANT_BUILD_BENCH "Build the Google Benchmark programs in bench/" ON)
 option(DECANT_FUZZ "libFuzzer targets of the parsers in bench/fuzz (needs clang; bench/fuzz/run)" OFF)
 
+# Position-independent code (the layers are shared libraries) lets GCC assume that any
+# exported function may be interposed at load time, so it neither inlines nor calls
+# directly a library's own non-inline functions, and every call between two files of one
+# library goes through the PLT. decant's libraries are never interposed:
+# -fno-semantic-interposition gives back the inlining within a file and
+# -Bsymbolic-functions binds the calls within a library at link time. Neither changes
+# arithmetic (the x86-64 baseline has no FMA to contract into, and inlining keeps each
+# operation's rounding): the dam break's and the cup's state hashes are unchanged. Measured
+# (session 10, alternating with the build without them): cup mu 0.5, 1500 steps, median
+# step 29.3 / 29.6 -> 28.0 / 28.2 ms, CPU per step 58.0 / 58.7 -> 55.2 / 56.1 ms (the pass
+# wall 55.6 s either way); dam break 2 threads, 6 pairs, 22.3 -> 22.0 ms (medians).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_compile_options(-fno-semantic-interposition)
+endif()
+string(APPEND CMAKE_SHARED_LINKER_FLAGS " -Wl,-Bsymbolic-functions")
+
 add_library(decant_warnings INTERFACE)
 target_compile_options(decant_warnings INTERFACE -Wall -Wextra $<$<BOOL:${DECANT_WERROR}>:-Werror>)
 if(DECANT_SANITIZE)
