@@ -9,20 +9,9 @@
 
 #include "kernels/error.h"
 #include "kernels/level_set_vdb.h"
+#include "kernels/truncating_floor.h"
 
 namespace decant::kernels {
-
-namespace {
-// floor for the sampler's cell: std::floor is a 10-instruction sequence without SSE4.1 (the
-// x86-64 baseline we build for), this a truncation, a conversion back and a compare; the
-// same value for every double whose floor fits an int (the sampler's cells), and the same
-// int after the cast outside (x86's conversion gives INT_MIN both ways). As
-// kernels/transfer.cpp's fast_floor (kept separate: the two files have different owners).
-inline double exact_floor(double g) {
-  const double t = static_cast<double>(static_cast<int>(g));
-  return t > g ? t - 1.0 : t;
-}
-}  // namespace
 
 SolidNodeCache& node_cache(const LevelSet& ls) { return *ls.impl().node_cache; }
 
@@ -139,8 +128,8 @@ bool LevelSet::covers(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) cons
     const std::size_t ax = static_cast<std::size_t>(a);
     // Cells floor(lo) .. floor(hi) + 1, as doubles first (a far point must not overflow).
     // Widened by 1e-3 voxel: a sample on the segment of lo and hi, rounded, stays inside.
-    // exact_floor where it is std::floor (|x| < 2^30), std::floor beyond (and for NaN).
-    auto fl = [](double x) { return std::abs(x) < 1073741824.0 ? exact_floor(x) : std::floor(x); };
+    // truncating_floor where it is std::floor (|x| < 2^30), std::floor beyond (and for NaN).
+    auto fl = [](double x) { return std::abs(x) < 1073741824.0 ? truncating_floor(x) : std::floor(x); };
     const double first = fl(lo[a] - 1e-3), last = fl(hi[a] + 1e-3) + 1;
     if (!(first >= 8.0 * slot_lo_[ax]) || !(last < 8.0 * (slot_lo_[ax] + slot_dim_[ax]))) return false;
   }
@@ -205,8 +194,8 @@ double LevelSet::Sampler::value(const Eigen::Vector3d& local) {
   const LevelSet& ls = m.ls;
   const Eigen::Vector3d e = ls.to_index(local);
   const openvdb::Vec3d in(e.x(), e.y(), e.z());
-  const openvdb::Coord ijk(static_cast<int>(exact_floor(in[0])), static_cast<int>(exact_floor(in[1])),
-                           static_cast<int>(exact_floor(in[2])));
+  const openvdb::Coord ijk(static_cast<int>(truncating_floor(in[0])), static_cast<int>(truncating_floor(in[1])),
+                           static_cast<int>(truncating_floor(in[2])));
   const openvdb::Vec3d uvw = in - openvdb::Vec3d(ijk[0], ijk[1], ijk[2]);
   float d[2][2][2];
   const int si = (ijk[0] >> 3) - ls.slot_lo_[0], sj = (ijk[1] >> 3) - ls.slot_lo_[1], sk = (ijk[2] >> 3) - ls.slot_lo_[2];

@@ -16,22 +16,16 @@
 #include <utility>
 
 #include "kernels/error.h"
+#include "kernels/truncating_floor.h"
 
 namespace decant::kernels {
 namespace {
 
 
 inline int ifloor(double v) { return static_cast<int>(std::floor(v)); }
-// floor(g) for |g| < 2^31, as the same double except that -0.0 gives +0.0 (every use below
-// takes g - floor(g) as a trilinear weight, and a weight's sign of zero changes no sum that
-// starts at +0: the results are bitwise those of std::floor). Without SSE4.1 (the build's
-// x86-64 baseline) std::floor is a 10-instruction sequence; this is a truncation, a
-// conversion back and a compare: the perf samples of G2P and P2G's scatter showed about a
-// fifth on the floors (dam break, 105k particles, 1 thread).
-inline double fast_floor(double g) {
-  const double t = static_cast<double>(static_cast<int>(g));
-  return t > g ? t - 1.0 : t;
-}
+// The cell floors use truncating_floor (kernels/truncating_floor.h): every use below takes
+// g - floor(g) as a trilinear weight, and the sign of a zero weight changes no sum that
+// starts at +0, so the results are bitwise those of std::floor.
 // Block offset (-1, 0, 1) of a halo coordinate h in [-1, 8] relative to a block.
 inline int halo_block(int h) { return h < 0 ? -1 : (h >= kBlockDim ? 1 : 0); }
 
@@ -194,7 +188,7 @@ struct PointCoords {
 inline void point_coords(const Vec3f& x, double inv_h, PointCoords& pc) {
   for (int ax = 0; ax < 3; ++ax) {
     const double g = x[ax] * inv_h;
-    const double fl = fast_floor(g), flh = fast_floor(g - 0.5);
+    const double fl = truncating_floor(g), flh = truncating_floor(g - 0.5);
     pc.bi[ax] = static_cast<int>(fl);
     pc.fi[ax] = static_cast<float>(g - fl);
     pc.bh[ax] = static_cast<int>(flh);
@@ -411,7 +405,7 @@ void particles_to_grid(const SparseTopology& topo, double h, const ParticleBins&
         float fi[3], fh[3];
         for (int ax = 0; ax < 3; ++ax) {
           const double g = p[ax] * inv - org[ax];
-          const double fl = fast_floor(g), flh = fast_floor(g - 0.5);
+          const double fl = truncating_floor(g), flh = truncating_floor(g - 0.5);
           bi[ax] = static_cast<int>(fl);
           fi[ax] = static_cast<float>(g - fl);
           bh[ax] = static_cast<int>(flh);

@@ -27,7 +27,6 @@
 // scale_memory.png (peak-RSS and engine-state bytes per particle); a JSON summary on
 // stdout with the three checks (time grows no faster than linearly, memory per
 // particle falls or stays flat, parallel efficiency on 2 threads >= 85% from 10^5 up).
-#include <sched.h>
 #include <tbb/info.h>
 
 #include <algorithm>
@@ -247,11 +246,8 @@ int run_scale(const ScaleOptions& o) {
   // --per-core: the logical CPUs this process may run on, one pinned 1-thread point each.
   std::vector<int> cores;
   if (o.per_core) {
-    cpu_set_t allowed;
-    CPU_ZERO(&allowed);
-    DECANT_CHECK(sched_getaffinity(0, sizeof(allowed), &allowed) == 0, "decant scale --per-core: could not read the CPU affinity");
-    for (int c = 0; c < CPU_SETSIZE; ++c)
-      if (CPU_ISSET(c, &allowed)) cores.push_back(c);
+    cores = allowed_cpus();
+    DECANT_CHECK(!cores.empty(), "decant scale --per-core: could not read the CPU affinity");
   }
   // Per particle count: one point per thread count, then one per pinned core.
   const std::size_t stride = threads.size() + cores.size();

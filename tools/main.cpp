@@ -5,6 +5,7 @@
 
 #include <sched.h>
 
+#include <algorithm>
 #include <exception>
 #include <iostream>
 #include <memory>
@@ -13,6 +14,7 @@
 #include "engine/version.h"
 #include "kernels/error.h"
 #include "tools/cli.h"
+#include "tools/measure.h"
 
 namespace {
 
@@ -24,19 +26,17 @@ namespace {
 // efficiency measured against an unpinned 1-thread run cannot tell apart from poor scaling.
 // Returns an error message, or "" on success.
 std::string pin_to_cpus(const std::vector<int>& cpus) {
-  cpu_set_t allowed;
-  CPU_ZERO(&allowed);
-  if (sched_getaffinity(0, sizeof(allowed), &allowed) != 0) return "--cpus: could not read this process's CPU affinity";
+  const std::vector<int> allowed = decant::cli::allowed_cpus();
+  if (allowed.empty()) return "--cpus: could not read this process's CPU affinity";
   std::string list;
-  for (int c = 0; c < CPU_SETSIZE; ++c)
-    if (CPU_ISSET(c, &allowed)) {
-      if (!list.empty()) list += ',';
-      list += std::to_string(c);
-    }
+  for (int c : allowed) {
+    if (!list.empty()) list += ',';
+    list += std::to_string(c);
+  }
   cpu_set_t want;
   CPU_ZERO(&want);
   for (int c : cpus) {
-    if (c < 0 || c >= CPU_SETSIZE || !CPU_ISSET(c, &allowed))
+    if (!std::binary_search(allowed.begin(), allowed.end(), c))
       return "--cpus: CPU " + std::to_string(c) + " is not available to this process; expected some of " + list;
     CPU_SET(c, &want);
   }

@@ -4,6 +4,8 @@
 // (the last two from kernels/process_time.h).
 #pragma once
 
+#include <sched.h>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -27,6 +29,19 @@ inline double load_average() {
   double l = std::nan("");
   f >> l;
   return l;
+}
+
+// The logical CPUs this process may run on (its affinity mask), in increasing order; empty
+// when the mask cannot be read. `decant --cpus` checks against it, `scale --per-core` pins
+// one run to each.
+inline std::vector<int> allowed_cpus() {
+  std::vector<int> cpus;
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (sched_getaffinity(0, sizeof(allowed), &allowed) != 0) return cpus;
+  for (int c = 0; c < CPU_SETSIZE; ++c)
+    if (CPU_ISSET(c, &allowed)) cpus.push_back(c);
+  return cpus;
 }
 
 // CPU time and peak RSS: kernels/process_time.h (the planner layer uses them too).

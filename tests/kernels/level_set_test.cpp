@@ -7,18 +7,25 @@
 #include <openvdb/tools/Interpolation.h>
 
 #include <cmath>
+#include <memory>
 #include <random>
 
 #include "kernels/level_set_vdb.h"
 
 using namespace decant;
 
+// A hollow box between lo and hi (walls 6 mm) at voxel 5 mm, its band 2 cm beyond: leaves,
+// inside tiles and outside background for the sampler tests.
+static std::shared_ptr<const kernels::LevelSet> hollow_box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  return kernels::LevelSet::from_function(
+      [&](const Eigen::Vector3d& x) { return kernels::sdf::hollow_box(x, lo, hi, 0.006); }, lo - Eigen::Vector3d::Constant(0.02),
+      hi + Eigen::Vector3d::Constant(0.02), 0.005);
+}
+
 TEST(LevelSetSampler, BitwiseEqualToBoxSampler) {
   // A hollow box (walls 6 mm) at voxel 5 mm: leaves, inside tiles and outside background.
   const Eigen::Vector3d lo(-0.1, -0.07, 0.0), hi(0.12, 0.08, 0.2);
-  auto ls = kernels::LevelSet::from_function(
-      [&](const Eigen::Vector3d& x) { return kernels::sdf::hollow_box(x, lo, hi, 0.006); }, lo - Eigen::Vector3d::Constant(0.02),
-      hi + Eigen::Vector3d::Constant(0.02), 0.005);
+  auto ls = hollow_box(lo, hi);
   const openvdb::FloatGrid& grid = *ls->impl().grid;
   auto acc = grid.getConstAccessor();
   kernels::LevelSet::Sampler s(*ls);
@@ -89,9 +96,7 @@ TEST(LevelSetSampler, TranslatedMapAndSlopeBound) {
 // negative ones and -0.0; bitwise BoxSampler (which floors with std::floor) at each.
 TEST(LevelSetSampler, CellFloorOnTheLatticeIsBoxSamplers) {
   const Eigen::Vector3d lo(-0.1, -0.07, -0.05), hi(0.12, 0.08, 0.2);
-  auto ls = kernels::LevelSet::from_function(
-      [&](const Eigen::Vector3d& x) { return kernels::sdf::hollow_box(x, lo, hi, 0.006); }, lo - Eigen::Vector3d::Constant(0.02),
-      hi + Eigen::Vector3d::Constant(0.02), 0.005);
+  auto ls = hollow_box(lo, hi);
   const openvdb::FloatGrid& grid = *ls->impl().grid;
   auto acc = grid.getConstAccessor();
   kernels::LevelSet::Sampler s(*ls);

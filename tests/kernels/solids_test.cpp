@@ -242,6 +242,28 @@ static Vec3f to_vec3f(const Eigen::Vector3d& v) {
   return {static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())};
 }
 
+// 40000 particle paths for the push-out tests: each from start(i) (drawn first), along a
+// direction of three draws of u (also the particle's velocity), a third of them up to 6
+// voxels long and the rest up to 0.6 (a uniform fraction of that).
+struct Paths {
+  std::vector<Vec3f> previous, pos, vel;
+};
+template <class Start>
+static Paths spray_paths(std::mt19937_64& rng, std::uniform_real_distribution<double>& u, double h, Start start) {
+  std::uniform_real_distribution<double> w(0.0, 1.0);
+  Paths p;
+  for (int i = 0; i < 40000; ++i) {
+    const Eigen::Vector3d x0 = start(i);
+    Eigen::Vector3d dir(u(rng), u(rng), u(rng));
+    const double len = (i % 3 == 0 ? 6.0 : 0.6) * h * w(rng);  // long paths and short
+    const Eigen::Vector3d x1 = x0 + len * dir.normalized();
+    p.previous.push_back(to_vec3f(x0));
+    p.pos.push_back(to_vec3f(x1));
+    p.vel.push_back(to_vec3f(dir));
+  }
+  return p;
+}
+
 static void expect_push_out_is_the_full_walk(const SolidSet& start, const SolidSet& end, double h,
                                              const std::vector<Vec3f>& previous, const std::vector<Vec3f>& pos,
                                              const std::vector<Vec3f>& vel) {
@@ -279,18 +301,11 @@ TEST(PushOut, SlopeSkipIsBitwiseTheFullWalk) {
   start.solids.push_back(SolidInstance::make(*cup, motion, 0.0));
   end.solids.push_back(SolidInstance::make(*cup, motion, 1.0));
   std::mt19937_64 rng(5);
-  std::uniform_real_distribution<double> u(-0.045, 0.045), w(0.0, 1.0);
-  std::vector<Vec3f> previous, pos, vel;
-  for (int i = 0; i < 40000; ++i) {
-    const Eigen::Vector3d x0 = Eigen::Vector3d(0.1, 0.1, 0.1 + 0.045) + Eigen::Vector3d(u(rng), u(rng), u(rng));
-    Eigen::Vector3d dir(u(rng), u(rng), u(rng));
-    const double len = (i % 3 == 0 ? 6.0 : 0.6) * h * w(rng);  // long paths and short
-    const Eigen::Vector3d x1 = x0 + len * dir.normalized();
-    previous.push_back(to_vec3f(x0));
-    pos.push_back(to_vec3f(x1));
-    vel.push_back(to_vec3f(dir));
-  }
-  expect_push_out_is_the_full_walk(start, end, h, previous, pos, vel);
+  std::uniform_real_distribution<double> u(-0.045, 0.045);
+  const Paths paths = spray_paths(rng, u, h, [&](int) -> Eigen::Vector3d {
+    return Eigen::Vector3d(0.1, 0.1, 0.1 + 0.045) + Eigen::Vector3d(u(rng), u(rng), u(rng));
+  });
+  expect_push_out_is_the_full_walk(start, end, h, paths.previous, paths.pos, paths.vel);
 }
 
 // The static solids' node cache (kernels/solid_node_cache.h) against sampling every node
@@ -383,19 +398,13 @@ TEST(PushOut, StaticSolidCullIsBitwiseTheFullWalk) {
   end.solids = {SolidInstance::make(*cup, m, 1.0), SolidInstance::make(*glass, still, 1.0),
                 SolidInstance::make(*table, table_still, 1.0)};
   std::mt19937_64 rng(9);
-  std::uniform_real_distribution<double> u(-0.08, 0.08), z(-0.03, 0.16), w(0.0, 1.0);
-  std::vector<Vec3f> previous, pos, vel;
-  for (int i = 0; i < 40000; ++i) {
+  std::uniform_real_distribution<double> u(-0.08, 0.08), z(-0.03, 0.16);
+  const Paths paths = spray_paths(rng, u, h, [&](int i) {
     Eigen::Vector3d x0(u(rng), u(rng), z(rng));
     if (i % 4 == 0) x0 = Eigen::Vector3d(0.05, 0.0, 0.002) + 0.35 * Eigen::Vector3d(u(rng), u(rng), z(rng));  // in the glass
-    Eigen::Vector3d dir(u(rng), u(rng), u(rng));
-    const double len = (i % 3 == 0 ? 6.0 : 0.6) * h * w(rng);
-    const Eigen::Vector3d x1 = x0 + len * dir.normalized();
-    previous.push_back(to_vec3f(x0));
-    pos.push_back(to_vec3f(x1));
-    vel.push_back(to_vec3f(dir));
-  }
-  expect_push_out_is_the_full_walk(start, end, h, previous, pos, vel);
+    return x0;
+  });
+  expect_push_out_is_the_full_walk(start, end, h, paths.previous, paths.pos, paths.vel);
 }
 
 // Every active face's fraction and solid velocity against their definition, computed here
