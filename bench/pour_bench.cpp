@@ -4,7 +4,7 @@
 //
 //   build/bench/decant_pour_bench SCENE [--trajectory CSV] [--steps N] [--every K]
 //                                 [--spacing M] [--viscosity MU] [--threads T] [--where]
-//                                 [--engine-only [--layers L]] [--fast V]
+//                                 [--engine-only [--layers L] [--cfl C]] [--fast V]
 //
 // Without --trajectory the two-pass initialization runs first and its Q_C2 is simulated.
 // Every K steps one line: step, time, the container's tilt, particles in the source cavity / target cavity /
@@ -13,6 +13,7 @@
 // the medians over the steps after the first of each graph node's time, the active voxels,
 // the liquid cells (pressure unknowns) and the substeps (where the time goes).
 // --layers L (with --engine-only): the model's extrapolation_layers (a study knob).
+// --cfl C (with --engine-only): the model's cfl, voxels per substep (a study knob).
 // --where --fast V: the fastest particle of every step whose max speed exceeds V m/s (4).
 // --viscosity overrides the scene's /liquid/viscosity (Pa s). --engine-only runs the
 // simulator alone (no streamline analysis beside it) and adds each step's process CPU
@@ -79,15 +80,25 @@ void print_medians(const std::vector<engine::StepStats>& history) {
     std::printf(" %s %.2f%s", engine::node_name(static_cast<engine::Node>(k)),
                 1e3 * median([k](const engine::StepStats& s) { return s.node_seconds[static_cast<std::size_t>(k)]; }),
                 k + 1 < engine::kNodeCount ? "," : "\n");
+  // Totals: where the pass's wall time goes (the pour's split steps weigh in fully here,
+  // while the medians above describe a typical unsplit step).
+  std::printf("node s (total over the steps):");
+  for (int k = 0; k < engine::kNodeCount; ++k) {
+    double total = 0;
+    for (const engine::StepStats& s : history) total += s.node_seconds[static_cast<std::size_t>(k)];
+    std::printf(" %s %.2f%s", engine::node_name(static_cast<engine::Node>(k)), total,
+                k + 1 < engine::kNodeCount ? "," : "\n");
+  }
 }
 
 // The pass without the planner's analysis: the simulator alone, as simulate_pass sets it
 // up (the source follows T_Od(q_i), the liquid starts at q_1).
 int run_engine_only(const planner::PouringProblem& problem, const planner::LiquidSetup& liquid,
-                    const planner::Trajectory& q, int every, int layers) {
+                    const planner::Trajectory& q, int every, int layers, double cfl) {
   const std::vector<kernels::Pose> poses = planner::container_poses(problem, q);
   auto model = std::make_shared<engine::FluidModel>(*liquid.model);
   if (layers > 0) model->extrapolation_layers = layers;
+  if (cfl > 0) model->cfl = cfl;
   model->solids[liquid.source_solid].poses = poses;
   std::vector<kernels::Vec3f> start(liquid.particles.size());
   for (std::size_t j = 0; j < start.size(); ++j) {
@@ -155,6 +166,11 @@ int run_engine_only(const planner::PouringProblem& problem, const planner::Liqui
   }
   std::printf("cfl: %ld substeps in %zu steps (%ld steps split), max cfl %.2f voxels, %zu overruns (particle-substeps > %.1f)\n",
               substeps, sim.state().history.size(), split_steps, max_cfl, overruns, model->cfl);
+  {  // Where the liquid ended (the planner's classification of the last state)
+    const planner::Outcome o =
+        planner::classify_outcome(liquid, sim.state().position, sim.state().solid_pose.at(liquid.source_solid));
+    std::printf("outcome: target %.4f source %.4f spilled %.4f\n", o.in_target, o.in_source, o.spilled);
+  }
   // The particles' bits at the end (engine/state_hash.h): two builds that claim
   // bitwise-equal kernels must print the same hash.
   std::printf("state hash %s after %zu steps\n",
@@ -173,6 +189,7 @@ int main(int argc, char** argv) {
   }
   std::string scene_file = argv[1], trajectory;
   int steps = -1, every = 50, threads = 2, layers = 0;
+  double cfl = 0;
   double spacing = 0, viscosity = -1, fast = 4.0;
   bool where = false, engine_only = false;
   for (int i = 2; i < argc; i += 2) {
@@ -194,6 +211,7 @@ int main(int argc, char** argv) {
     else if (a == "--viscosity") viscosity = std::atof(argv[i + 1]);
     else if (a == "--fast") fast = std::atof(argv[i + 1]);
     else if (a == "--layers") layers = std::atoi(argv[i + 1]);
+    else if (a == "--cfl") cfl = std::atof(argv[i + 1]);
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());
       return 2;
@@ -221,7 +239,7 @@ int main(int argc, char** argv) {
                 "active", "cells", "p_it", "vmax", "ms");
     std::vector<double> ms;
     std::vector<engine::StepStats> history;
-    if (engine_only) return run_engine_only(problem, liquid, q, every, layers);
+    if (engine_only) return run_engine_only(problem, liquid, q, every, layers, cfl);
     planner::LoopOptions options;
     options.on_frame = [&](int, const engine::Frame& f) {
       ms.push_back(1e3 * f.stats.seconds);
