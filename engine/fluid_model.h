@@ -60,6 +60,18 @@ struct FluidModel {
   // mu 0.5 Pa s it saves a quarter of the iterations of 1e-6 (15 -> 12 per step before
   // the pour, 34-60 -> 26-42 in it; bench/pour_bench).
   double viscosity_tolerance = 1e-5;
+  // The implicit viscous step runs once per step, over the whole step_dt, in the step's
+  // first substep, instead of in every CFL substep: backward Euler is unconditionally
+  // stable, so the CFL split (an advection limit) need not split it, and step_dt is the
+  // paper's time step (Table 1: 0.01 s), at which every unsplit step solves anyway.
+  // Substeps then split advection and pressure only; the viscous change of a step no
+  // longer depends on how many substeps the split made (test
+  // SceneViscosity.OncePerStepDissipatesTheSameWhateverTheSplit). Cup mu 0.5 along its Q_C2
+  // (bench/pour_bench, 1500 steps, 2 threads, 2213 substeps): the viscosity node 21.4 ->
+  // 15.6 s, the pass 69.6 -> 62.5 s, spilled 8.13 -> 7.78% (the CFL 1 / 1.5 / 2 runs,
+  // all per substep, spilled 7.86 / 8.82 / 8.13%). false: a solve in every substep at
+  // the substep's dt.
+  bool viscosity_once_per_step = true;
   Eigen::Vector3d gravity{0.0, 0.0, -9.81};  // m/s^2
   // --- transfer ----------------------------------------------------------------------
   double flip_ratio = 0.97;          // FLIP/PIC blend: 1 = pure FLIP, 0 = pure PIC

@@ -37,6 +37,7 @@ struct StepStats {
   int multigrid_levels = 0;
   int viscosity_iterations = 0;     // kViscosity: PCG iterations, max over substeps (0: mu = 0)
   double viscosity_residual = 0;    // kViscosity: max final relative residual over substeps
+  int viscosity_solves = 0;         // kViscosity: solves in the step (1 with viscosity_once_per_step; 0: mu = 0)
   std::size_t stuck_particles = 0;  // push-out found no solid normal (deep inside a solid)
   double max_speed = 0;             // m/s, particles, at the start of the last substep
   double cfl_speed = 0;             // m/s, the particles' speed the CFL split bounded in the
