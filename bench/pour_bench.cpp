@@ -4,7 +4,8 @@
 //
 //   build/bench/decant_pour_bench SCENE [--trajectory CSV] [--steps N] [--every K]
 //                                 [--spacing M] [--viscosity MU] [--threads T] [--where]
-//                                 [--engine-only [--layers L] [--cfl C]] [--fast V]
+//                                 [--engine-only [--layers L] [--cfl C] [--viscosity-every-substep]]
+//                                 [--fast V]
 //
 // Without --trajectory the two-pass initialization runs first and its Q_C2 is simulated.
 // Every K steps one line: step, time, the container's tilt, particles in the source cavity / target cavity /
@@ -14,6 +15,8 @@
 // the liquid cells (pressure unknowns) and the substeps (where the time goes).
 // --layers L (with --engine-only): the model's extrapolation_layers (a study knob).
 // --cfl C (with --engine-only): the model's cfl, voxels per substep (a study knob).
+// --viscosity-every-substep (with --engine-only): FluidModel::viscosity_once_per_step off,
+// the viscous solve in every substep at its dt (the engine before fae57e2, bitwise).
 // --where --fast V: the fastest particle of every step whose max speed exceeds V m/s (4).
 // --viscosity overrides the scene's /liquid/viscosity (Pa s). --engine-only runs the
 // simulator alone (no streamline analysis beside it) and adds each step's process CPU
@@ -94,11 +97,12 @@ void print_medians(const std::vector<engine::StepStats>& history) {
 // The pass without the planner's analysis: the simulator alone, as simulate_pass sets it
 // up (the source follows T_Od(q_i), the liquid starts at q_1).
 int run_engine_only(const planner::PouringProblem& problem, const planner::LiquidSetup& liquid,
-                    const planner::Trajectory& q, int every, int layers, double cfl) {
+                    const planner::Trajectory& q, int every, int layers, double cfl, bool every_substep) {
   const std::vector<kernels::Pose> poses = planner::container_poses(problem, q);
   auto model = std::make_shared<engine::FluidModel>(*liquid.model);
   if (layers > 0) model->extrapolation_layers = layers;
   if (cfl > 0) model->cfl = cfl;
+  if (every_substep) model->viscosity_once_per_step = false;
   model->solids[liquid.source_solid].poses = poses;
   std::vector<kernels::Vec3f> start(liquid.particles.size());
   for (std::size_t j = 0; j < start.size(); ++j) {
@@ -190,12 +194,13 @@ int main(int argc, char** argv) {
   std::string scene_file = argv[1], trajectory;
   int steps = -1, every = 50, threads = 2, layers = 0;
   double cfl = 0;
+  bool every_substep = false;
   double spacing = 0, viscosity = -1, fast = 4.0;
   bool where = false, engine_only = false;
   for (int i = 2; i < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--where" || a == "--engine-only") {
-      (a == "--where" ? where : engine_only) = true;
+    if (a == "--where" || a == "--engine-only" || a == "--viscosity-every-substep") {
+      (a == "--where" ? where : a == "--engine-only" ? engine_only : every_substep) = true;
       --i;
       continue;
     }
@@ -239,7 +244,7 @@ int main(int argc, char** argv) {
                 "active", "cells", "p_it", "vmax", "ms");
     std::vector<double> ms;
     std::vector<engine::StepStats> history;
-    if (engine_only) return run_engine_only(problem, liquid, q, every, layers, cfl);
+    if (engine_only) return run_engine_only(problem, liquid, q, every, layers, cfl, every_substep);
     planner::LoopOptions options;
     options.on_frame = [&](int, const engine::Frame& f) {
       ms.push_back(1e3 * f.stats.seconds);
