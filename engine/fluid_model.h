@@ -67,10 +67,12 @@ struct FluidModel {
   // Substeps then split advection and pressure only; the viscous change of a step no
   // longer depends on how many substeps the split made (test
   // SceneViscosity.OncePerStepDissipatesTheSameWhateverTheSplit). Cup mu 0.5 along its Q_C2
-  // (bench/pour_bench, 1500 steps, 2 threads, 2213 substeps): the viscosity node 21.4 ->
-  // 15.6 s, the pass 69.6 -> 62.5 s, spilled 8.13 -> 7.78% (the CFL 1 / 1.5 / 2 runs,
-  // all per substep, spilled 7.86 / 8.82 / 8.13%). false: a solve in every substep at
-  // the substep's dt.
+  // (bench/pour_bench, 1500 steps, 2 threads, 2213 substeps), three adjacent pairs: the
+  // viscosity node 21.4 -> 15.6, 16.5 -> 14.5 and 20.6 -> 14.1 s; the pass 69.6 -> 62.5,
+  // 53.4 -> 57.2 and 65.6 -> 56.9 s (the VM's noise covers the gain in one pair); spilled
+  // 8.13 -> 7.78% (the CFL 1 / 1.5 / 2 runs, all per substep, spilled 7.86 / 8.82 /
+  // 8.13%). false: a solve in every substep at the substep's dt (pour bench's
+  // --viscosity-every-substep; bitwise the engine before).
   bool viscosity_once_per_step = true;
   Eigen::Vector3d gravity{0.0, 0.0, -9.81};  // m/s^2
   // --- transfer ----------------------------------------------------------------------

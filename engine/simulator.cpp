@@ -301,8 +301,8 @@ Simulator::Simulator(std::shared_ptr<const FluidModel> model, FluidState state)
     // the whole step's viscous change.
     if (m.viscosity_once_per_step && graph_->substep > 0) return;
     const kernels::ViscosityResult r = apply_viscosity(m, S, m.viscosity_once_per_step ? m.step_dt : graph_->dt);
-    if (!r.skipped) ++graph_->stats->viscosity_solves;
     StepStats& st = *graph_->stats;
+    if (!r.skipped) ++st.viscosity_solves;
     st.viscosity_iterations = std::max(st.viscosity_iterations, r.iterations);
     st.viscosity_residual = std::max(st.viscosity_residual, r.residual);
     faces_finite(S.u, "face velocities", Node::kViscosity);

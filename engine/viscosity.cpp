@@ -22,7 +22,7 @@ kernels::ViscosityResult apply_viscosity(const FluidModel& model, FluidState& st
   p.weight = &state.weight;  // face masses in FLIP's measure: momentum is conserved as G2P sees it
   kernels::ViscosityOptions opt;
   opt.tolerance = model.viscosity_tolerance;
-  opt.warm_start = true;  // state.viscosity_ws solves this liquid every substep
+  opt.warm_start = true;  // state.viscosity_ws solves this liquid every step (or substep)
   // The solve's buffers (~120 bytes per cell near the liquid) live in the state: allocated
   // afresh each substep, their first-touch page faults cost more than the solve (dam break
   // at 0.04 m, 2 threads: ~115 ms against ~18 ms per substep).

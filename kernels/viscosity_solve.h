@@ -108,10 +108,12 @@ struct ViscosityOptions {
   bool dense_product = true;
   // Start PCG from u* plus the previous solve's viscous change (u** - u*, scaled by the
   // ratio of the time steps) on the faces of blocks that both solves hold, instead of from
-  // u*: in a pour the viscous change of one substep is close to the next one's, so the
-  // start is nearer the solution and fewer iterations reach the same tolerance. The
-  // result differs from a cold start only within the tolerance. The engine sets it (one
-  // workspace per liquid, solved every substep); off by default so that a workspace used
+  // u*: in a pour the viscous change of one solve is close to the next one's, so the
+  // start is nearer the solution and fewer iterations reach the same tolerance (on the
+  // cup mu 0.5 the start's relative residual is 0.07-0.36 against 0.14-0.53 cold: the P2G
+  // field's noise, which no earlier solve predicts, is most of it). The result differs
+  // from a cold start only within the tolerance. The engine sets it (one workspace per
+  // liquid, solved every step or substep); off by default so that a workspace used
   // for unrelated systems (tests, benchmarks) starts cold.
   bool warm_start = false;
 };
