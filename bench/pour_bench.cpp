@@ -4,7 +4,8 @@
 //
 //   build/bench/decant_pour_bench SCENE [--trajectory CSV] [--steps N] [--every K]
 //                                 [--spacing M] [--viscosity MU] [--threads T] [--where]
-//                                 [--engine-only [--layers L] [--cfl C] [--viscosity-every-substep]]
+//                                 [--engine-only [--layers L] [--cfl C] [--viscosity-every-substep]
+//                                                [--viscosity-tolerance TOL]]
 //                                 [--fast V]
 //
 // Without --trajectory the two-pass initialization runs first and its Q_C2 is simulated.
@@ -17,6 +18,8 @@
 // --cfl C (with --engine-only): the model's cfl, voxels per substep (a study knob).
 // --viscosity-every-substep (with --engine-only): FluidModel::viscosity_once_per_step off,
 // the viscous solve in every substep at its dt (the engine before fae57e2, bitwise).
+// --viscosity-tolerance TOL (with --engine-only): the model's viscosity_tolerance, the
+// viscous PCG's relative residual (a study knob; the default 1e-5).
 // --where --fast V: the fastest particle of every step whose max speed exceeds V m/s (4).
 // --viscosity overrides the scene's /liquid/viscosity (Pa s). --engine-only runs the
 // simulator alone (no streamline analysis beside it) and adds each step's process CPU
@@ -97,12 +100,14 @@ void print_medians(const std::vector<engine::StepStats>& history) {
 // The pass without the planner's analysis: the simulator alone, as simulate_pass sets it
 // up (the source follows T_Od(q_i), the liquid starts at q_1).
 int run_engine_only(const planner::PouringProblem& problem, const planner::LiquidSetup& liquid,
-                    const planner::Trajectory& q, int every, int layers, double cfl, bool every_substep) {
+                    const planner::Trajectory& q, int every, int layers, double cfl, bool every_substep,
+                    double viscosity_tolerance) {
   const std::vector<kernels::Pose> poses = planner::container_poses(problem, q);
   auto model = std::make_shared<engine::FluidModel>(*liquid.model);
   if (layers > 0) model->extrapolation_layers = layers;
   if (cfl > 0) model->cfl = cfl;
   if (every_substep) model->viscosity_once_per_step = false;
+  if (viscosity_tolerance > 0) model->viscosity_tolerance = viscosity_tolerance;
   model->solids[liquid.source_solid].poses = poses;
   std::vector<kernels::Vec3f> start(liquid.particles.size());
   for (std::size_t j = 0; j < start.size(); ++j) {
@@ -193,7 +198,7 @@ int main(int argc, char** argv) {
   }
   std::string scene_file = argv[1], trajectory;
   int steps = -1, every = 50, threads = 2, layers = 0;
-  double cfl = 0;
+  double cfl = 0, viscosity_tolerance = 0;
   bool every_substep = false;
   double spacing = 0, viscosity = -1, fast = 4.0;
   bool where = false, engine_only = false;
@@ -217,6 +222,7 @@ int main(int argc, char** argv) {
     else if (a == "--fast") fast = std::atof(argv[i + 1]);
     else if (a == "--layers") layers = std::atoi(argv[i + 1]);
     else if (a == "--cfl") cfl = std::atof(argv[i + 1]);
+    else if (a == "--viscosity-tolerance") viscosity_tolerance = std::atof(argv[i + 1]);
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());
       return 2;
@@ -244,7 +250,7 @@ int main(int argc, char** argv) {
                 "active", "cells", "p_it", "vmax", "ms");
     std::vector<double> ms;
     std::vector<engine::StepStats> history;
-    if (engine_only) return run_engine_only(problem, liquid, q, every, layers, cfl, every_substep);
+    if (engine_only) return run_engine_only(problem, liquid, q, every, layers, cfl, every_substep, viscosity_tolerance);
     planner::LoopOptions options;
     options.on_frame = [&](int, const engine::Frame& f) {
       ms.push_back(1e3 * f.stats.seconds);

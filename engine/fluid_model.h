@@ -55,11 +55,17 @@ struct FluidModel {
   double density = 1000.0;           // kg/m^3
   double viscosity = 0.001;          // dynamic, Pa s (water); used by the viscosity slot
   // Relative residual |b - A x|/|b| at which the viscosity solve stops (b = M u*: the
-  // face momenta). 1e-5, the pressure solve's own tolerance: the velocity error it leaves
-  // is ~1e-5 of the flow's (A >= M), far below FLIP's noise, and on the paper cup at
-  // mu 0.5 Pa s it saves a quarter of the iterations of 1e-6 (15 -> 12 per step before
-  // the pour, 34-60 -> 26-42 in it; bench/pour_bench).
-  double viscosity_tolerance = 1e-5;
+  // face momenta). 1e-4: the error it leaves is ~1e-4 of the flow's momentum (A >= M), a
+  // few per mille of a step's viscous change, far below FLIP's noise. Measured at the
+  // paper's stiffness (2 mu dt / (rho h^2) = 1.1, the cup at mu 0.5 Pa s): a ball's shear
+  // loses 0.660171 of its energy in 30 steps at 1e-4, 0.660505 at 1e-5 and 0.660515 at
+  // 1e-9 (0.05% and 0.002% of the converged loss; 1e-3: 0.656158, 0.7%; test
+  // SceneViscosity.DefaultToleranceDissipatesAsAConvergedSolve). On the paper cup mu 0.5
+  // along its Q_C2 (bench/pour_bench, 1500 steps, 2 threads, two alternating pairs) 1e-5
+  // -> 1e-4: median iterations 44 -> 29, the viscosity node 14.2 / 13.0 -> 11.5 / 10.0 s,
+  // the pass 56.9 / 54.0 -> 53.8 / 50.3 s, in the target 92.16 -> 91.97% (within what
+  // the CFL study's runs differ by). It was 1e-5 (from 1e-6) until session 12.
+  double viscosity_tolerance = 1e-4;
   // The implicit viscous step runs once per step, over the whole step_dt, in the step's
   // first substep, instead of in every CFL substep: backward Euler is unconditionally
   // stable, so the CFL split (an advection limit) need not split it, and step_dt is the

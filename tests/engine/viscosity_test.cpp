@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <utility>
 
 #include "engine/simulator.h"
 #include "kernels/level_set.h"
@@ -270,9 +271,9 @@ SplitRun shear_ball(double cfl, bool once_per_step) {
 // 0.3123 against 0.3124; what differs is only the advection's split, which moves the ball
 // but does not shear it: 1.7% at mu 40, the most seen), with one solve per step. Solving
 // in every substep instead (at the substep's dt) is backward Euler with a third of the
-// step, which damps the shear more (measured 0.3394, 8.7% more): that run must differ
-// from the whole step by more than twice the bound, or this test could not tell the two
-// apart.
+// step, which damps the shear more (measured 0.3389 at the default tolerance 1e-4,
+// 0.3394 at 1e-5: 8.5% more): that run must differ from the whole step by more than twice
+// the bound, or this test could not tell the two apart.
 TEST(SceneViscosity, OncePerStepDissipatesTheSameWhateverTheSplit) {
   const SplitRun whole = shear_ball(100.0, true), once = shear_ball(0.1, true), every = shear_ball(0.1, false);
   std::printf("shear ball, mu 200: dissipated whole step %.4f (%d substep, %d solve), split once per step %.4f "
@@ -287,4 +288,51 @@ TEST(SceneViscosity, OncePerStepDissipatesTheSameWhateverTheSplit) {
   EXPECT_GT(whole.dissipated, 0.1);  // the shear is really damped
   EXPECT_NEAR(once.dissipated, whole.dissipated, 0.02 * whole.dissipated);
   EXPECT_GT(std::abs(every.dissipated - whole.dissipated), 0.04 * whole.dissipated);
+}
+
+namespace {
+
+// A ball of liquid (radius 0.2 m, h = 0.04 m, ~4k particles) at rest in zero gravity and
+// open space with a shear u_x = 0.2 sin(pi z / 0.2), at mu = 88 Pa s: the stiffness
+// 2 mu dt / (rho h^2) = 1.1 of the paper cup at mu 0.5 Pa s and h = 2.97 mm (Jacobi-PCG,
+// as there). Returns the share of the kinetic energy lost in `steps` steps at the viscous
+// solve's tolerance `tol` and the most PCG iterations a step took.
+std::pair<double, int> shear_decay(double tol, int steps) {
+  auto model = std::make_shared<FluidModel>();
+  model->voxel_size = 0.04;
+  model->gravity = Eigen::Vector3d::Zero();
+  model->viscosity = 88.0;
+  if (tol > 0) model->viscosity_tolerance = tol;
+  const double R = 0.2;
+  auto pos = seed([&](const Eigen::Vector3d& x) { return x.norm() - R; },
+                  Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-R), Eigen::Vector3d::Constant(R)), model->voxel_size);
+  std::vector<Vec3f> vel;
+  for (const Vec3f& x : pos) vel.push_back({0.2f * std::sin(static_cast<float>(M_PI) * x.z / 0.2f), 0.0f, 0.0f});
+  Simulator sim(model, make_state(*model, std::move(pos), std::move(vel)));
+  const double e0 = kinetic_energy(sim.state());
+  int iterations = 0;
+  for (int i = 0; i < steps; ++i) iterations = std::max(iterations, sim.step().viscosity_iterations);
+  return {1.0 - kinetic_energy(sim.state()) / e0, iterations};
+}
+
+}  // namespace
+
+// FluidModel::viscosity_tolerance, the default, is converged for the physics: over 30
+// steps the shear ball loses the same share of its energy as with a solve converged to
+// 1e-9, to within 0.3% of that share (measured: 0.660171 at the default 1e-4 against
+// 0.660515, 0.05%). The bound separates the default from a tolerance that is not: 1e-3
+// loses 0.656158 (0.66% less), so the test fails if the default were raised to 1e-3; and
+// the converged solve must take more iterations than the default (53 against 22), or the
+// comparison would compare a solve with itself.
+TEST(SceneViscosity, DefaultToleranceDissipatesAsAConvergedSolve) {
+  const auto [def, def_it] = shear_decay(0, 30);
+  const auto [conv, conv_it] = shear_decay(1e-9, 30);
+  const auto [loose, loose_it] = shear_decay(1e-3, 30);
+  std::printf("shear ball, mu 88, 30 steps: dissipated %.6f at the default tolerance (%d iterations at most), %.6f "
+              "converged (1e-9, %d), %.6f at 1e-3 (%d)\n",
+              def, def_it, conv, conv_it, loose, loose_it);
+  EXPECT_GT(conv, 0.3);  // the shear is really damped
+  EXPECT_GT(conv_it, def_it);
+  EXPECT_NEAR(def, conv, 0.003 * conv);
+  EXPECT_GT(std::abs(loose - conv), 0.003 * conv);  // the bound can tell a loose solve
 }

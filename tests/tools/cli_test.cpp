@@ -77,8 +77,8 @@ TEST(Cli, BenchDambreakReportsViscosity) {
   auto viscous = run_decant("--threads 2 --quiet bench dambreak --voxel 0.08 --steps 3 --viscosity 0.5 --json");
   ASSERT_EQ(viscous.code, 0) << viscous.out;
   EXPECT_GT(field(viscous.out, "viscosity_iterations"), 0);
-  EXPECT_LE(field(viscous.out, "viscosity_residual"), 1e-5);
-  EXPECT_EQ(field(viscous.out, "viscosity_tolerance"), 1e-5);
+  EXPECT_LE(field(viscous.out, "viscosity_residual"), 1e-4);
+  EXPECT_EQ(field(viscous.out, "viscosity_tolerance"), 1e-4);
   auto inviscid = run_decant("--threads 2 --quiet bench dambreak --voxel 0.08 --steps 3 --viscosity 0 --json");
   ASSERT_EQ(inviscid.code, 0) << inviscid.out;
   EXPECT_EQ(field(inviscid.out, "viscosity_iterations"), 0);
