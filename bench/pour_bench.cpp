@@ -19,7 +19,7 @@
 // --viscosity-every-substep (with --engine-only): FluidModel::viscosity_once_per_step off,
 // the viscous solve in every substep at its dt (the engine before fae57e2, bitwise).
 // --viscosity-tolerance TOL (with --engine-only): the model's viscosity_tolerance, the
-// viscous PCG's relative residual (a study knob; the default 1e-5).
+// viscous PCG's relative residual (a study knob; without it the model's default).
 // --where --fast V: the fastest particle of every step whose max speed exceeds V m/s (4).
 // --viscosity overrides the scene's /liquid/viscosity (Pa s). --engine-only runs the
 // simulator alone (no streamline analysis beside it) and adds each step's process CPU

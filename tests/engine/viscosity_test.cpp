@@ -219,6 +219,18 @@ TEST(SceneViscosity, HighViscosityAtLargeStepIsStable) {
 
 namespace {
 
+// A ball of liquid (radius 0.2 m, ~4k particles at h = 0.04 m) centred at the origin,
+// moving at `drift` m/s along x with a shear u_x += 0.2 sin(pi z / 0.2) on top: the
+// particles for make_state.
+std::pair<std::vector<Vec3f>, std::vector<Vec3f>> sheared_ball(double h, float drift) {
+  const double R = 0.2;
+  auto pos = seed([&](const Eigen::Vector3d& x) { return x.norm() - R; },
+                  Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-R), Eigen::Vector3d::Constant(R)), h);
+  std::vector<Vec3f> vel;
+  for (const Vec3f& x : pos) vel.push_back({drift + 0.2f * std::sin(static_cast<float>(M_PI) * x.z / 0.2f), 0.0f, 0.0f});
+  return {std::move(pos), std::move(vel)};
+}
+
 struct SplitRun {
   double dissipated = 0;  // share of the kinetic energy in the mean's frame lost in the step
   int substeps = 0;       // substeps of the step
@@ -238,11 +250,7 @@ SplitRun shear_ball(double cfl, bool once_per_step) {
   model->viscosity = 200.0;
   model->cfl = cfl;
   model->viscosity_once_per_step = once_per_step;
-  const double R = 0.2;
-  auto pos = seed([&](const Eigen::Vector3d& x) { return x.norm() - R; },
-                  Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-R), Eigen::Vector3d::Constant(R)), model->voxel_size);
-  std::vector<Vec3f> vel;
-  for (const Vec3f& x : pos) vel.push_back({1.0f + 0.2f * std::sin(static_cast<float>(M_PI) * x.z / 0.2f), 0.0f, 0.0f});
+  auto [pos, vel] = sheared_ball(model->voxel_size, 1.0f);
   Simulator sim(model, make_state(*model, std::move(pos), std::move(vel)));
   auto relative_energy = [&] {  // in the frame of the mean velocity: the shear's energy
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -254,11 +262,9 @@ SplitRun shear_ball(double cfl, bool once_per_step) {
   };
   const double e0 = relative_energy();
   SplitRun r;
-  {
-    const StepStats& st = sim.step();
-    r.substeps = std::max(r.substeps, st.substeps);
-    r.solves = std::max(r.solves, st.viscosity_solves);
-  }
+  const StepStats& st = sim.step();
+  r.substeps = st.substeps;
+  r.solves = st.viscosity_solves;
   r.dissipated = 1.0 - relative_energy() / e0;
   return r;
 }
@@ -303,11 +309,7 @@ std::pair<double, int> shear_decay(double tol, int steps) {
   model->gravity = Eigen::Vector3d::Zero();
   model->viscosity = 88.0;
   if (tol > 0) model->viscosity_tolerance = tol;
-  const double R = 0.2;
-  auto pos = seed([&](const Eigen::Vector3d& x) { return x.norm() - R; },
-                  Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-R), Eigen::Vector3d::Constant(R)), model->voxel_size);
-  std::vector<Vec3f> vel;
-  for (const Vec3f& x : pos) vel.push_back({0.2f * std::sin(static_cast<float>(M_PI) * x.z / 0.2f), 0.0f, 0.0f});
+  auto [pos, vel] = sheared_ball(model->voxel_size, 0.0f);
   Simulator sim(model, make_state(*model, std::move(pos), std::move(vel)));
   const double e0 = kinetic_energy(sim.state());
   int iterations = 0;
