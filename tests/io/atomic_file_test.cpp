@@ -8,16 +8,11 @@
 #include <stdexcept>
 
 #include "kernels/error.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 
 namespace {
-fs::path fresh_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("decant_io_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 std::string slurp(const fs::path& p) {
   std::ifstream in(p);
   std::stringstream ss;
@@ -27,16 +22,17 @@ std::string slurp(const fs::path& p) {
 }  // namespace
 
 TEST(AtomicFile, WritesWholeFile) {
-  auto d = fresh_dir("whole");
+  const decant::test::TempDir tmp("io_whole");
+  const fs::path& d = tmp.path();
   decant::io::write_text_atomically(d / "a.txt", "hello\n");
   EXPECT_EQ(slurp(d / "a.txt"), "hello\n");
   // Exactly one file: the temporary is gone.
   EXPECT_EQ(std::distance(fs::directory_iterator(d), fs::directory_iterator()), 1);
-  fs::remove_all(d);
 }
 
 TEST(AtomicFile, FailureLeavesOldContentAndNoTemporary) {
-  auto d = fresh_dir("fail");
+  const decant::test::TempDir tmp("io_fail");
+  const fs::path& d = tmp.path();
   decant::io::write_text_atomically(d / "a.txt", "old");
   EXPECT_THROW(decant::io::write_file_atomically(d / "a.txt",
                                                  [](std::ostream& os) {
@@ -46,7 +42,6 @@ TEST(AtomicFile, FailureLeavesOldContentAndNoTemporary) {
                std::runtime_error);
   EXPECT_EQ(slurp(d / "a.txt"), "old");
   EXPECT_EQ(std::distance(fs::directory_iterator(d), fs::directory_iterator()), 1);
-  fs::remove_all(d);
 }
 
 TEST(AtomicFile, UnwritableDirectoryNamesThePath) {
@@ -62,12 +57,12 @@ TEST(AtomicFile, UnwritableDirectoryNamesThePath) {
 // directory. Checks the path without a parent; fsync itself cannot be observed from here
 // (its cost is measured in the README, "Reliability").
 TEST(AtomicFile, BareFileNameWritesIntoTheWorkingDirectory) {
-  auto d = fresh_dir("bare");
+  const decant::test::TempDir tmp("io_bare");
+  const fs::path& d = tmp.path();
   const fs::path cwd = fs::current_path();
   fs::current_path(d);
   EXPECT_NO_THROW(decant::io::write_text_atomically("b.txt", "bare\n"));
   fs::current_path(cwd);
   EXPECT_EQ(slurp(d / "b.txt"), "bare\n");
   EXPECT_EQ(std::distance(fs::directory_iterator(d), fs::directory_iterator()), 1);
-  fs::remove_all(d);
 }

@@ -23,6 +23,7 @@
 #include "io/scene.h"
 #include "io/urdf_loader.h"
 #include "kernels/error.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace decant;
@@ -236,8 +237,8 @@ class BadInput : public testing::TestWithParam<Case> {};
 
 TEST_P(BadInput, NamesFileFieldAndExpectation) {
   const Case& c = GetParam();
-  const fs::path dir = fs::temp_directory_path() / ("decant_bad_input_" + std::to_string(getpid())) / c.name;
-  fs::remove_all(dir);
+  const decant::test::TempDir tmp("bad_input");
+  const fs::path dir = tmp / c.name;
   fs::create_directories(dir);
   for (const File& f : c.files) {
     if (f.name.empty()) continue;
@@ -262,7 +263,6 @@ TEST_P(BadInput, NamesFileFieldAndExpectation) {
   }
   EXPECT_NE(message.find(file.filename().string()), std::string::npos) << "the file is not named in:\n" << message;
   for (const std::string& s : c.expect) EXPECT_NE(message.find(s), std::string::npos) << "no '" << s << "' in:\n" << message;
-  fs::remove_all(dir);
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, BadInput, testing::ValuesIn(cases()),
@@ -274,9 +274,8 @@ INSTANTIATE_TEST_SUITE_P(Table, BadInput, testing::ValuesIn(cases()),
 // loads run with the filesystem uid of nobody (setfsuid: this thread only; the kernel
 // drops CAP_DAC_OVERRIDE with it and gives it back when fsuid returns to 0).
 TEST(BadInputUnreadable, NamesFileReasonAndExpectation) {
-  const fs::path dir = fs::temp_directory_path() / ("decant_unreadable_" + std::to_string(getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const decant::test::TempDir tmp("unreadable");
+  const fs::path& dir = tmp.path();
   struct Item {
     Load load;
     const char* name;
@@ -315,7 +314,6 @@ TEST(BadInputUnreadable, NamesFileReasonAndExpectation) {
     messages.push_back(message);
   }
   if (root) ::setfsuid(0);
-  fs::remove_all(dir);
   if (readable) GTEST_SKIP() << "mode-000 files stay readable here (no CAP_SETUID to drop the filesystem uid?)";
   for (std::size_t i = 0; i < items.size(); ++i) {
     EXPECT_NE(messages[i].find(items[i].name), std::string::npos) << "the file is not named in:\n" << messages[i];
@@ -327,8 +325,8 @@ TEST(BadInputUnreadable, NamesFileReasonAndExpectation) {
 // Particle counts beyond memory: refused with the estimate, naming the field that sets the
 // count (io/memory_budget.h). 1e-5 m spacing in half a 0.28 m bottle is ~1e11 particles.
 TEST(MemoryBudget, FineSpacingIsRefusedWithTheEstimate) {
-  const fs::path dir = fs::temp_directory_path() / ("decant_budget_" + std::to_string(getpid()));
-  fs::create_directories(dir);
+  const decant::test::TempDir tmp("budget");
+  const fs::path& dir = tmp.path();
   const fs::path f = dir / "fine.json";
   std::ofstream(f) << scene(R"(, "liquid": {"particle_spacing": 0.00001})");
   io::SceneOptions quick;
@@ -348,7 +346,6 @@ TEST(MemoryBudget, FineSpacingIsRefusedWithTheEstimate) {
     EXPECT_NE(m.find("particles: engine"), std::string::npos) << m;
     EXPECT_NE(m.find("expected at most the memory budget of 8.00 GB"), std::string::npos) << m;
   }
-  fs::remove_all(dir);
 }
 
 // The default scene of a test fits: the estimate is what the engine figures say. The

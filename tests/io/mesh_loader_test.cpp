@@ -10,13 +10,18 @@
 
 #include "kernels/error.h"
 #include "planner/container_analysis.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace decant;
 
 namespace {
 const fs::path kData = fs::path(DECANT_TEST_DATA_DIR);
-const fs::path kTmp = fs::temp_directory_path() / "decant_mesh_loader_test";
+// This process's scratch directory, removed at exit (each test runs in its own process).
+const fs::path& scratch() {
+  static const decant::test::TempDir dir("mesh_loader");
+  return dir.path();
+}
 
 void write_binary_stl(const fs::path& f, const kernels::TriangleMesh& m) {
   std::ofstream os(f, std::ios::binary);
@@ -49,27 +54,25 @@ void write_ascii_stl(const fs::path& f, const kernels::TriangleMesh& m) {
 }  // namespace
 
 TEST(MeshLoader, ObjRoundTripAndStlBothFlavours) {
-  fs::create_directories(kTmp);
   const auto box = kernels::box_mesh({0.25, 0.5, 1.0});  // binary fractions: exact in float
-  io::write_obj(kTmp / "box.obj", box, "a box\ntwo lines");
-  write_binary_stl(kTmp / "box_bin.stl", box);
-  write_ascii_stl(kTmp / "box_ascii.STL", box);
+  io::write_obj(scratch() / "box.obj", box, "a box\ntwo lines");
+  write_binary_stl(scratch() / "box_bin.stl", box);
+  write_ascii_stl(scratch() / "box_ascii.STL", box);
   for (const char* f : {"box.obj", "box_bin.stl", "box_ascii.STL"}) {
-    const auto m = io::load_mesh(kTmp / f);
+    const auto m = io::load_mesh(scratch() / f);
     EXPECT_EQ(m.mesh.triangles.size(), 12u) << f;
     EXPECT_EQ(m.mesh.vertices.size(), 8u) << f;  // STL welded back to 8 vertices
     EXPECT_TRUE(m.defects.watertight()) << f << ": " << m.defects.describe();
     EXPECT_NEAR(m.mesh.signed_volume(), 0.125, 1e-12) << f;
   }
-  const auto scaled = io::load_mesh(kTmp / "box.obj", Eigen::Vector3d(2, 2, 2));
+  const auto scaled = io::load_mesh(scratch() / "box.obj", Eigen::Vector3d(2, 2, 2));
   EXPECT_NEAR(scaled.mesh.signed_volume(), 1.0, 1e-12);
 }
 
 TEST(MeshLoader, BadFilesNameTheFileAndTheProblem) {
-  fs::create_directories(kTmp);
-  std::ofstream(kTmp / "empty.obj") << "# nothing\nv 0 0 0\n";
-  std::ofstream(kTmp / "junk.stl") << "not a mesh";
-  std::ofstream(kTmp / "mesh.ply") << "ply";
+  std::ofstream(scratch() / "empty.obj") << "# nothing\nv 0 0 0\n";
+  std::ofstream(scratch() / "junk.stl") << "not a mesh";
+  std::ofstream(scratch() / "mesh.ply") << "ply";
   auto expect = [](const fs::path& f, const char* what) {
     try {
       io::load_mesh(f);
@@ -80,10 +83,10 @@ TEST(MeshLoader, BadFilesNameTheFileAndTheProblem) {
       EXPECT_NE(msg.find(what), std::string::npos) << msg;
     }
   };
-  expect(kTmp / "missing.obj", "not found");
-  expect(kTmp / "empty.obj", "no faces");
-  expect(kTmp / "junk.stl", "not an STL");
-  expect(kTmp / "mesh.ply", "unknown mesh format");
+  expect(scratch() / "missing.obj", "not found");
+  expect(scratch() / "empty.obj", "no faces");
+  expect(scratch() / "junk.stl", "not an STL");
+  expect(scratch() / "mesh.ply", "unknown mesh format");
 }
 
 // Defects of the real meshes as documented in ../shared/data/README.md.

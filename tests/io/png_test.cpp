@@ -9,6 +9,7 @@
 #include <iterator>
 
 #include "kernels/error.h"
+#include "tests/temp_dir.h"
 
 #define STB_IMAGE_STATIC
 #define STB_IMAGE_IMPLEMENTATION
@@ -19,12 +20,6 @@ using decant::io::Image;
 using decant::io::Rgba;
 
 namespace {
-fs::path fresh_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("decant_png_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 std::uint32_t be32(const std::uint8_t* p) {
   return (std::uint32_t(p[0]) << 24) | (std::uint32_t(p[1]) << 16) | (std::uint32_t(p[2]) << 8) | p[3];
 }
@@ -60,7 +55,8 @@ TEST(Png, DecodesBackToTheSamePixels) {
 }
 
 TEST(Png, WritesAtomicallyAndNamesTheFileOnFailure) {
-  const fs::path d = fresh_dir("atomic");
+  const decant::test::TempDir tmp("png_atomic");
+  const fs::path& d = tmp.path();
   const fs::path p = d / "a.png";
   decant::io::write_png(p, Image(8, 8, decant::io::kBlack));
   ASSERT_TRUE(fs::is_regular_file(p));

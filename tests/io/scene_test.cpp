@@ -12,6 +12,7 @@
 #include "io/scene_to_problem.h"
 #include "planner/collision_spheres.h"
 #include "planner/vdb_distance_field.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace decant;
@@ -19,12 +20,15 @@ using namespace decant;
 namespace {
 
 const fs::path kBundled = fs::path(DECANT_SOURCE_DIR) / "bench/scenes/iiwa_bottle_glass.json";
-const fs::path kTmp = fs::temp_directory_path() / "decant_scene_test";
+// This process's scratch directory, removed at exit (each test runs in its own process).
+const fs::path& scratch() {
+  static const decant::test::TempDir dir("scene_test");
+  return dir.path();
+}
 
 fs::path write(const std::string& name, const std::string& text) {
-  fs::create_directories(kTmp);
-  std::ofstream(kTmp / name) << text;
-  return kTmp / name;
+  std::ofstream(scratch() / name) << text;
+  return scratch() / name;
 }
 
 std::string urdf() {
@@ -77,7 +81,7 @@ TEST(Scene, DefaultsAreDocumentedValues) {
   EXPECT_DOUBLE_EQ(s.planner.hint_weight_pass1, 1e3);
   EXPECT_DOUBLE_EQ(s.planner.hint_weight_pass2, 0.1);
   EXPECT_EQ(s.gravity, Eigen::Vector3d(0, 0, -9.81));
-  EXPECT_EQ(s.outputs.directory, kTmp / "minimal.out");
+  EXPECT_EQ(s.outputs.directory, scratch() / "minimal.out");
   EXPECT_EQ(s.name, "minimal");
 }
 
@@ -154,7 +158,7 @@ TEST(Scene, MissingFile) {
   text.replace(text.find(glass), glass.size(), R"({"mesh": "gone.obj")");
   expect_issue(write("missing_mesh.json", text), "/target/mesh", "file not found");
   try {
-    io::load_scene(kTmp / "no_scene_here.json");
+    io::load_scene(scratch() / "no_scene_here.json");
     FAIL();
   } catch (const io::SceneError& e) {
     EXPECT_NE(std::string(e.what()).find("scene file not found"), std::string::npos) << e.what();
@@ -182,7 +186,7 @@ TEST(Scene, ContainerWithoutAnOpening) {
   kernels::TriangleMesh inner = kernels::box_mesh({0.08, 0.08, 0.08});
   inner.flip();
   closed.append(inner);
-  io::write_obj(kTmp / "closed_box.obj", closed);
+  io::write_obj(scratch() / "closed_box.obj", closed);
   auto text = planning_scene();
   text.replace(text.find(R"({"generated": {"shape": "glass"})"), 32, R"({"mesh": "closed_box.obj", "voxel_size": 0.002)");
   io::SceneOptions full;

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "kernels/error.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using decant::planner::Trajectory;
@@ -20,17 +21,18 @@ TEST(TrajectoryIo, CsvRoundTripIsBitwise) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-3, 3);
   for (int i = 0; i < t.q.size(); ++i) t.q.data()[i] = u(rng);
-  fs::path p = fs::temp_directory_path() / ("decant_traj_" + std::to_string(::getpid()) + ".csv");
+  const decant::test::TempDir tmp("traj");
+  const fs::path p = tmp / "t.csv";
   decant::io::write_trajectory_csv(p, t);
   Trajectory r = decant::io::read_trajectory_csv(p);
   EXPECT_EQ(r.joint_names, t.joint_names);
   EXPECT_EQ(r.q, t.q);  // 17 significant digits round-trip doubles exactly
   EXPECT_NEAR(r.dt, t.dt, 1e-15);
-  fs::remove(p);
 }
 
 TEST(TrajectoryIo, BadCsvNamesLineAndColumn) {
-  fs::path p = fs::temp_directory_path() / ("decant_bad_" + std::to_string(::getpid()) + ".csv");
+  const decant::test::TempDir tmp("traj_bad");
+  const fs::path p = tmp / "bad.csv";
   {
     std::ofstream(p) << "time,a\n0,1\n0.01,oops\n";
   }
@@ -42,7 +44,6 @@ TEST(TrajectoryIo, BadCsvNamesLineAndColumn) {
     EXPECT_NE(m.find(":3:"), std::string::npos) << m;
     EXPECT_NE(m.find("'a'"), std::string::npos) << m;
   }
-  fs::remove(p);
 }
 
 TEST(TrajectoryIo, JsonHasRowsPerStep) {

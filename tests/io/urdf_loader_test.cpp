@@ -17,6 +17,7 @@
 #include "planner/collision_spheres.h"
 
 #include "kernels/error.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace decant;
@@ -136,8 +137,8 @@ TEST(UrdfLoader, MissingVisualMeshWarnsMissingCollisionMeshFails) {
   ASSERT_FALSE(warnings.empty());  // its visual meshes are not shipped
   EXPECT_NE(warnings[0].find("visual mesh"), std::string::npos) << warnings[0];
 
-  const fs::path dir = fs::temp_directory_path() / "decant_urdf_test";
-  fs::create_directories(dir);
+  const decant::test::TempDir tmp("urdf_test");
+  const fs::path& dir = tmp.path();
   std::ofstream(dir / "bad.urdf") << R"(<robot name="r"><link name="a"/>
     <link name="b"><collision><geometry><mesh filename="package://nowhere/gone.stl"/></geometry></collision></link>
     <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
@@ -158,7 +159,8 @@ TEST(UrdfLoader, MissingVisualMeshWarnsMissingCollisionMeshFails) {
 }
 
 TEST(UrdfLoader, PackageUriResolvesThroughSearchPaths) {
-  const fs::path dir = fs::temp_directory_path() / "decant_urdf_pkg";
+  const decant::test::TempDir tmp("urdf_pkg");
+  const fs::path& dir = tmp.path();
   fs::create_directories(dir / "pkgroot" / "mypkg" / "m");
   std::ofstream(dir / "pkgroot" / "mypkg" / "m" / "x.stl") << "solid x\nendsolid x\n";
   auto r = io::resolve_mesh_uri("package://mypkg/m/x.stl", dir / "elsewhere", {dir / "pkgroot"});

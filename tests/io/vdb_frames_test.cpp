@@ -15,18 +15,12 @@
 #include <openvdb/tools/LevelSetSphere.h>
 
 #include "kernels/error.h"
+#include "tests/temp_dir.h"
 
 namespace fs = std::filesystem;
 using namespace decant::io;
 
 namespace {
-
-fs::path fresh_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("decant_vdb_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 struct Particles {
   std::vector<Vec3f> p, v;
@@ -94,7 +88,8 @@ std::string run(const std::string& cmd, int& status) {
 // Positions must come back bit for bit: the points grid's voxel size is a power of two
 // (0.01 -> 2^-7), so OpenVDB's voxel-local offsets are exact (see vdb_frames.cpp).
 TEST(VdbFrames, RoundTripIsBitwiseAndKeepsMetadata) {
-  const fs::path d = fresh_dir("roundtrip");
+  const decant::test::TempDir tmp("vdb_roundtrip");
+  const fs::path& d = tmp.path();
   const Particles ps = random_particles(5000);
   std::vector<Vec3f> bv;
   std::vector<Triangle> bt;
@@ -146,7 +141,8 @@ TEST(VdbFrames, RoundTripIsBitwiseAndKeepsMetadata) {
 }
 
 TEST(VdbFrames, SolidLevelSetSitsAtItsPose) {
-  const fs::path d = fresh_dir("solid");
+  const decant::test::TempDir tmp("vdb_solid");
+  const fs::path& d = tmp.path();
   std::vector<Vec3f> bv;
   std::vector<Triangle> bt;
   box_mesh(0.05f, bv, bt);
@@ -179,7 +175,8 @@ TEST(VdbFrames, SolidLevelSetSitsAtItsPose) {
 }
 
 TEST(VdbFrames, EmptyFrameRoundTrips) {
-  const fs::path d = fresh_dir("empty");
+  const decant::test::TempDir tmp("vdb_empty");
+  const fs::path& d = tmp.path();
   FrameData f;
   f.step = 7;
   write_frame(frame_path(d, 7), f, {.surface = true});
@@ -190,7 +187,8 @@ TEST(VdbFrames, EmptyFrameRoundTrips) {
 }
 
 TEST(VdbFrames, ErrorsNameTheFile) {
-  const fs::path d = fresh_dir("errors");
+  const decant::test::TempDir tmp("vdb_errors");
+  const fs::path& d = tmp.path();
   const Particles ps = random_particles(4);
   FrameData f;
   f.particles = {ps.p, std::span<const Vec3f>(ps.v).first(3), ps.id};
@@ -222,7 +220,8 @@ TEST(VdbFrames, ErrorsNameTheFile) {
 }
 
 TEST(VdbFrames, ListsFramesInStepOrder) {
-  const fs::path d = fresh_dir("list");
+  const decant::test::TempDir tmp("vdb_list");
+  const fs::path& d = tmp.path();
   FrameData f;
   for (int step : {20, 3, 100}) {
     f.step = step;
@@ -241,7 +240,8 @@ TEST(VdbFrames, ListsFramesInStepOrder) {
 // libopenvdb-tools' vdb_print reads the file and lists every grid.
 TEST(VdbFrames, VdbPrintReadsTheFile) {
   if (!fs::exists("/usr/bin/vdb_print")) GTEST_SKIP() << "/usr/bin/vdb_print missing (apt-get install libopenvdb-tools)";
-  const fs::path d = fresh_dir("vdbprint");
+  const decant::test::TempDir tmp("vdb_vdbprint");
+  const fs::path& d = tmp.path();
   const Particles ps = random_particles(300);
   FrameData f;
   f.particles = ps.view();
@@ -262,7 +262,8 @@ TEST(VdbFrames, Python3OpenvdbReadsCountAndBounds) {
   int status = 0;
   const std::string probe = run("/usr/bin/python3 -c 'import pyopenvdb'", status);
   if (status != 0) GTEST_SKIP() << "python3-openvdb missing (apt-get install python3-openvdb): " << probe;
-  const fs::path d = fresh_dir("python");
+  const decant::test::TempDir tmp("vdb_python");
+  const fs::path& d = tmp.path();
   const Particles ps = random_particles(4000, 3);
   FrameData f;
   f.step = 40;
@@ -291,7 +292,8 @@ TEST(VdbFrames, Python3OpenvdbReadsCountAndBounds) {
 // is written at its pose without re-voxelizing; its mesh comes back centred at the pose.
 TEST(VdbFrames, SolidGivenAsLevelSetIsPlacedByItsPose) {
   openvdb::initialize();
-  const fs::path d = fresh_dir("levelset");
+  const decant::test::TempDir tmp("vdb_levelset");
+  const fs::path& d = tmp.path();
   auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(0.03f, openvdb::Vec3f(0, 0, 0), 0.002f);
   std::vector<FrameSolid> solids(1);
   solids[0].name = "ball";

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "run_decant.h"
+#include "tests/temp_dir.h"
 
 using decant::test::DecantRun;
 using decant::test::run_decant;
@@ -69,8 +70,8 @@ class BadInputCli : public testing::TestWithParam<CliCase> {};
 
 TEST_P(BadInputCli, ExitsNonZeroNamingTheFieldAndLeavesNoOutput) {
   const CliCase& c = GetParam();
-  const fs::path dir = fs::temp_directory_path() / ("decant_bad_cli_" + std::to_string(getpid())) / c.name;
-  fs::remove_all(dir);
+  const decant::test::TempDir tmp("bad_cli");
+  const fs::path dir = tmp / c.name;
   fs::create_directories(dir);
   const fs::path file = dir / c.file_name, out = dir / "out";
   std::ofstream(file, std::ios::binary) << c.content;
@@ -85,7 +86,6 @@ TEST_P(BadInputCli, ExitsNonZeroNamingTheFieldAndLeavesNoOutput) {
   int files = 0;
   for (const auto& e : fs::directory_iterator(dir)) files += e.path() != file;
   EXPECT_EQ(files, 0);
-  fs::remove_all(dir);
 }
 
 INSTANTIATE_TEST_SUITE_P(Table, BadInputCli, testing::ValuesIn(cli_cases()),

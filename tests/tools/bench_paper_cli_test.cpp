@@ -14,6 +14,7 @@
 #include <string>
 
 #include "run_decant.h"
+#include "tests/temp_dir.h"
 
 namespace {
 using decant::test::run_decant;
@@ -22,7 +23,8 @@ const std::string kScene = std::string(DECANT_TEST_DATA_DIR) + "/scenes/small_po
 }  // namespace
 
 TEST(BenchPaperCliScene, SmallPourWritesTable2AsJsonAndCsv) {
-  const auto dir = std::filesystem::temp_directory_path() / ("decant_bench_paper_" + std::to_string(::getpid()));
+  const decant::test::TempDir tmp("bench_paper");
+  const auto dir = tmp / "out";  // written by the command
   const auto r = run_decant("--quiet --threads 2 bench paper --scene " + kScene +
                                   " --spacing-scale 2 --max-iterations 1 --json --out " + dir.string(),
                               StderrTo::discard);
@@ -67,7 +69,6 @@ TEST(BenchPaperCliScene, SmallPourWritesTable2AsJsonAndCsv) {
   EXPECT_FALSE(std::getline(csv, extra) && !extra.empty()) << "one benchmark, one row";
   EXPECT_TRUE(std::filesystem::exists(dir / "paper_table.json"));
   EXPECT_TRUE(std::filesystem::exists(dir / "small_pour" / "plan.json"));
-  std::filesystem::remove_all(dir);
 }
 
 TEST(BenchPaperCli, BadOptionsAreUsageErrors) {

@@ -16,6 +16,7 @@
 #include <string>
 
 #include "run_decant.h"
+#include "tests/temp_dir.h"
 
 namespace {
 using decant::test::run_decant;
@@ -37,7 +38,8 @@ void write_tipping_trajectory(const std::filesystem::path& csv) {
 }  // namespace
 
 TEST(ConvergeCliScene, ThreeCoarseRunsWriteCsvPlotsAndRatios) {
-  const auto dir = std::filesystem::temp_directory_path() / ("decant_converge_" + std::to_string(::getpid()));
+  const decant::test::TempDir tmp("converge");
+  const auto dir = tmp / "out";  // written by the command
   std::filesystem::create_directories(dir);
   write_tipping_trajectory(dir / "tip.csv");
   const auto r = run_decant("--quiet --threads 2 converge --scene " + kScene + " --trajectory " +
@@ -80,7 +82,6 @@ TEST(ConvergeCliScene, ThreeCoarseRunsWriteCsvPlotsAndRatios) {
   EXPECT_EQ(rows, 3);
   EXPECT_GT(std::filesystem::file_size(dir / "converge.png"), 1000u);
   EXPECT_GT(std::filesystem::file_size(dir / "streamlines.png"), 1000u);
-  std::filesystem::remove_all(dir);
 }
 
 TEST(ConvergeCli, BadOptionsAreUsageErrors) {

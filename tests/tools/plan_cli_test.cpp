@@ -10,6 +10,7 @@
 #include <string>
 
 #include "run_decant.h"
+#include "tests/temp_dir.h"
 
 using decant::test::DecantRun;
 
@@ -26,8 +27,8 @@ const std::string kScene = std::string(DECANT_SOURCE_DIR) + "/bench/scenes/iiwa_
 // exit 1, the reason in the summary, solve.json written and no trajectory. (On this scene
 // pass 1 currently ends 2.8 cm from the target: see the issue-6 report.)
 TEST(PlanCliScene, InitOnlyWritesTrajectoryAndRecords) {
-  const auto dir = std::filesystem::temp_directory_path() / "decant_plan_cli_test";
-  std::filesystem::remove_all(dir);
+  const decant::test::TempDir tmp("plan_cli");
+  const auto dir = tmp / "out";  // written by the command
   const DecantRun r = run_decant("--quiet plan " + kScene + " --init-only --out " + dir.string());
   ASSERT_TRUE(r.code == 0 || r.code == 1) << r.out;
   const auto summary = nlohmann::json::parse(r.out);
@@ -55,7 +56,6 @@ TEST(PlanCliScene, InitOnlyWritesTrajectoryAndRecords) {
     EXPECT_NE(summary.at("infeasible").get<std::string>().find("infeasible"), std::string::npos);
     EXPECT_FALSE(std::filesystem::exists(dir / "trajectory.csv"));
   }
-  std::filesystem::remove_all(dir);
 }
 
 TEST(PlanCli, MissingSceneIsAUsageError) {

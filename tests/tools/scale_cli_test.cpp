@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "run_decant.h"
+#include "tests/temp_dir.h"
 
 using decant::test::DecantRun;
 using decant::test::run_decant;
@@ -23,7 +24,8 @@ using decant::test::run_decant;
 namespace {}  // namespace
 
 TEST(ScaleCli, SmallestStudyWritesCsvPlotsAndSummary) {
-  const auto dir = std::filesystem::temp_directory_path() / ("decant_scale_" + std::to_string(::getpid()));
+  const decant::test::TempDir tmp("scale");
+  const auto dir = tmp / "out";  // written by the command
   const DecantRun r = run_decant("--quiet scale --min-particles 1e4 --max-particles 1e4 --points 1 --steps 2 --repeats 1 "
                            "--threads-list 1 --out " + dir.string());
   ASSERT_EQ(r.code, 0) << r.out;
@@ -38,7 +40,6 @@ TEST(ScaleCli, SmallestStudyWritesCsvPlotsAndSummary) {
   EXPECT_FALSE(std::getline(csv, extra) && !extra.empty()) << "one point, one row";
   EXPECT_GT(std::filesystem::file_size(dir / "scale_time.png"), 1000u);
   EXPECT_GT(std::filesystem::file_size(dir / "scale_memory.png"), 1000u);
-  std::filesystem::remove_all(dir);
 }
 
 // The efficiency check covers the point that asked for 10^5 particles although the dam
@@ -46,7 +47,8 @@ TEST(ScaleCli, SmallestStudyWritesCsvPlotsAndSummary) {
 // reporting "met" from the larger points only). 1e5 particles, 1 and 2 threads, 2 steps:
 // ~3 s. Exact equality: the summary copies the point's own figure.
 TEST(ScaleCli, EfficiencyCheckIncludesThePointAskedForAtTenToTheFive) {
-  const auto dir = std::filesystem::temp_directory_path() / ("decant_scale_1e5_" + std::to_string(::getpid()));
+  const decant::test::TempDir tmp("scale_1e5");
+  const auto dir = tmp / "out";  // written by the command
   const DecantRun r = run_decant("--quiet scale --min-particles 1e5 --max-particles 1e5 --points 1 --steps 2 "
                                  "--repeats 1 --threads-list 1 2 --out " + dir.string());
   ASSERT_EQ(r.code, 0) << r.out;
@@ -65,7 +67,6 @@ TEST(ScaleCli, EfficiencyCheckIncludesThePointAskedForAtTenToTheFive) {
   ASSERT_TRUE(j.contains("efficiency_2_threads_min_at_1e5_up")) << r.out;
   EXPECT_EQ(j.at("efficiency_2_threads_min_at_1e5_up").get<double>(), two);
   EXPECT_EQ(j.at("efficiency_target_met").get<bool>(), two >= 0.85);
-  std::filesystem::remove_all(dir);
 }
 
 // --per-core: one pinned 1-thread point per CPU this process may use (JSON "cpu"), and
@@ -79,7 +80,8 @@ TEST(ScaleCli, PerCorePinsOnePointPerCoreAndReportsTheCapacityEfficiency) {
   CPU_ZERO(&allowed);
   ASSERT_EQ(sched_getaffinity(0, sizeof(allowed), &allowed), 0);
   const int ncores = CPU_COUNT(&allowed);
-  const auto dir = std::filesystem::temp_directory_path() / ("decant_scale_core_" + std::to_string(::getpid()));
+  const decant::test::TempDir tmp("scale_core");
+  const auto dir = tmp / "out";  // written by the command
   const DecantRun r = run_decant("--quiet scale --min-particles 1e4 --max-particles 1e4 --points 1 --steps 2 "
                                  "--repeats 2 --threads-list 1,2 --per-core --out " + dir.string());
   ASSERT_EQ(r.code, 0) << r.out;
@@ -121,7 +123,6 @@ TEST(ScaleCli, PerCorePinsOnePointPerCoreAndReportsTheCapacityEfficiency) {
   std::string header;
   ASSERT_TRUE(std::getline(csv, header));
   EXPECT_NE(header.find(",cpu,parallel_efficiency_paired,capacity_efficiency"), std::string::npos) << header;
-  std::filesystem::remove_all(dir);
 }
 
 TEST(ScaleCli, InvertedRangeFails) {
@@ -135,7 +136,8 @@ TEST(ScaleCli, InvertedRangeFails) {
 // pour's particle count and voxel, the engine-state column is empty (not visible through
 // the pass), the summary names the scene.
 TEST(ScaleCliScene, PourStudyWritesCsvPlotsAndSummary) {
-  const auto dir = std::filesystem::temp_directory_path() / ("decant_scale_pour_" + std::to_string(::getpid()));
+  const decant::test::TempDir tmp("scale_pour");
+  const auto dir = tmp / "out";  // written by the command
   std::filesystem::create_directories(dir);
   {
     const double q1[7] = {-0.073107, 1.254208, 0.498040, -0.921704, 0.780916, 1.994395, 1.020278};
@@ -165,5 +167,4 @@ TEST(ScaleCliScene, PourStudyWritesCsvPlotsAndSummary) {
   EXPECT_GT(voxel, 0.005);
   EXPECT_LT(voxel, 0.02);
   EXPECT_GT(std::filesystem::file_size(dir / "scale_time.png"), 1000u);
-  std::filesystem::remove_all(dir);
 }

@@ -9,6 +9,7 @@
 #include <string>
 
 #include "run_decant.h"
+#include "tests/temp_dir.h"
 
 using decant::test::DecantRun;
 using decant::test::run_decant;
@@ -17,7 +18,8 @@ namespace {const std::string kData = DECANT_TEST_DATA_DIR;
 }  // namespace
 
 TEST(SceneCli, BadSceneListsEveryProblemAndExits1) {
-  const auto f = std::filesystem::temp_directory_path() / "decant_cli_bad_scene.json";
+  const decant::test::TempDir tmp("scene_cli");
+  const auto f = tmp / "decant_cli_bad_scene.json";
   std::ofstream(f) << R"({"liquid": {"viscosity": "thick", "boxes": [{"size": [0.1, 0.1, 0.1]}]},
                           "time": {"dt": -0.01}})";
   const auto r = run_decant("scene " + f.string());

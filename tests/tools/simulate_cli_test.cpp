@@ -15,6 +15,7 @@
 #include "io/vdb_frames.h"
 
 #include "run_decant.h"
+#include "tests/temp_dir.h"
 
 using decant::test::DecantRun;
 
@@ -30,12 +31,6 @@ DecantRun run_decant(const std::string& args) {
 const std::string kScene = std::string(DECANT_TEST_DATA_DIR) + "/scenes/small_pour.json";
 const char* kJoints = "iiwa_joint_1,iiwa_joint_2,iiwa_joint_3,iiwa_joint_4,iiwa_joint_5,iiwa_joint_6,iiwa_joint_7";
 const char* kStart = "-0.073107,1.254208,0.498040,-0.921704,0.780916,1.994395,1.020278";  // the scene's q_1
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("decant_simulate_cli_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  return d;
-}
 
 // A CSV of `rows` rows `dt` apart, every row q_1, with the given header.
 fs::path write_csv(const fs::path& dir, const std::string& header, int rows, double dt) {
@@ -58,7 +53,8 @@ TEST(SimulateCli, MissingOutIsAUsageError) {
 
 // Bad trajectories are refused before anything is simulated, naming the file and the rule.
 TEST(SimulateCliScene, BadTrajectoryIsRefusedWithTheReason) {
-  const fs::path dir = fresh_dir("bad");
+  const decant::test::TempDir tmp("simulate_cli_bad");
+  const fs::path& dir = tmp.path();
   {
     const fs::path csv = write_csv(dir, std::string("time,a,b,c,d,e,f,g"), 121, 0.01);
     const DecantRun r = run_decant("--quiet simulate " + kScene + " --trajectory " + csv.string() + " --out " + (dir / "o").string());
@@ -86,13 +82,13 @@ TEST(SimulateCliScene, BadTrajectoryIsRefusedWithTheReason) {
     EXPECT_NE(longer.err.find("50 rows; 60 steps need 61"), std::string::npos) << longer.err;
   }
   EXPECT_FALSE(fs::exists(dir / "o" / "simulate.json"));
-  fs::remove_all(dir);
 }
 
 // A short pass along a CSV (q_1 held, written as a file): frames at 0, every K and the last,
 // readable, with stable ids; the summary's fractions sum to 1.
 TEST(SimulateCliScene, WritesFramesAndSummary) {
-  const fs::path dir = fresh_dir("frames");
+  const decant::test::TempDir tmp("simulate_cli_frames");
+  const fs::path& dir = tmp.path();
   const fs::path csv = write_csv(dir, std::string("time,") + kJoints, 121, 0.01);
   const DecantRun r = run_decant("--threads 1 --quiet simulate " + kScene + " --trajectory " + csv.string() +
                            " --steps 5 --every 2 --surface --out " + (dir / "o").string());
@@ -130,5 +126,4 @@ TEST(SimulateCliScene, WritesFramesAndSummary) {
     EXPECT_EQ(f.solid_names.size(), 3u);  // the glass, the tank, the table
   }
   EXPECT_FALSE(fs::exists(decant::io::frame_path(dir / "o", 1)));
-  fs::remove_all(dir);
 }
