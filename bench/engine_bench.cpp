@@ -1,6 +1,6 @@
 // Per-kernel benchmarks of the liquid engine on the reference dam break (issue 3), after
-// a few steps so that the liquid is in motion. Arg: voxel size in mm (40: ~105k
-// particles, 20: ~840k). Run from a Release build:
+// a few steps so that the liquid is in motion. Arg: voxel size in mm (80: ~13k particles,
+// 40: ~105k, 20: ~840k). Run from a Release build:
 //   build/bench/decant_engine_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only
 #include <benchmark/benchmark.h>
 
@@ -69,7 +69,7 @@ static void BM_Topology(benchmark::State& state) {
   for (auto _ : state) {
     kernels::particle_cells(f.h, f.s.position, cells);
     f.s.topology.rebuild(cells, 4);
-    kernels::bin_particles(f.s.topology, f.h, f.s.position, f.s.velocity, f.s.bins);
+    kernels::bin_particles(f.s.topology, cells, f.s.position, f.s.velocity, f.s.bins);  // the node's cells, once
   }
   items(state, f);
 }
@@ -152,16 +152,26 @@ static void BM_PushOut(benchmark::State& state) {
   items(state, f);
 }
 
-BENCHMARK(BM_Step)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Topology)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_SolidFractions)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_ParticlesToGrid)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_LiquidLevelSet)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Pressure)->Args({40, 0})->Args({40, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Extrapolate)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_GridToParticles)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Advect)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_GridToParticlesAdvect)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_PushOut)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
+// The size sweep: voxel 80 / 40 / 20 mm, about 13k / 105k / 840k particles (each size's
+// fixture is built once, on first use). items_per_second is particles per second.
+void sizes(benchmark::internal::Benchmark* b) {
+  for (int voxel_mm : {80, 40, 20}) b->Arg(voxel_mm);
+}
+void sizes_and_preconditioners(benchmark::internal::Benchmark* b) {
+  for (int voxel_mm : {80, 40, 20})
+    for (int jacobi : {0, 1}) b->Args({voxel_mm, jacobi});
+}
+
+BENCHMARK(BM_Step)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Topology)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SolidFractions)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_ParticlesToGrid)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_LiquidLevelSet)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Pressure)->Apply(sizes_and_preconditioners)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Extrapolate)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GridToParticles)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Advect)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GridToParticlesAdvect)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_PushOut)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();

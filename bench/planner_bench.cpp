@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <random>
@@ -40,6 +41,27 @@ const planner::PouringProblem& problem() {
   return p;
 }
 
+// The same problem with N rows over its 15 s (Δt = 15 / (N - 1)): the size sweep of the
+// per-row kinematics, energies and constraints (N = 1501 is the paper's Δt = 0.01 s).
+const planner::PouringProblem& problem_with_rows(int rows) {
+  static std::mutex m;
+  static std::map<int, std::unique_ptr<planner::PouringProblem>> cache;
+  std::lock_guard<std::mutex> lock(m);
+  auto& p = cache[rows];
+  if (!p) {
+    p = std::make_unique<planner::PouringProblem>(problem());
+    p->dt = p->duration / (rows - 1);
+  }
+  return *p;
+}
+void rows_sweep(benchmark::internal::Benchmark* b) {
+  for (int rows : {376, 751, 1501, 3001}) b->Arg(rows);
+}
+void per_row(benchmark::State& state, const planner::PouringProblem& p) {
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * p.steps());
+  state.counters["rows"] = p.steps();
+}
+
 const planner::PouringProblem& bundled_problem() {
   static const planner::PouringProblem p = io::load_pouring_problem(
       std::string(DECANT_TEST_DATA_DIR) + "/../../bench/scenes/iiwa_bottle_glass.json");
@@ -56,7 +78,7 @@ Eigen::MatrixXd sample_trajectory(const planner::PouringProblem& p) {
 }
 
 void BM_Kinematics(benchmark::State& state) {
-  const auto& p = problem();
+  const auto& p = problem_with_rows(static_cast<int>(state.range(0)));
   planner::TrajectoryKinematics kin(p);
   Eigen::MatrixXd q = sample_trajectory(p);
   for (auto _ : state) {
@@ -64,14 +86,14 @@ void BM_Kinematics(benchmark::State& state) {
     kin.compute(q);
     benchmark::ClobberMemory();
   }
-  state.counters["rows"] = p.steps();
+  per_row(state, p);
   state.counters["spheres"] = kin.spheres();
 }
-BENCHMARK(BM_Kinematics)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Kinematics)->Apply(rows_sweep)->Unit(benchmark::kMillisecond);
 
 template <class MakeEnergy>
 void energy_bench(benchmark::State& state, MakeEnergy make) {
-  const auto& p = problem();
+  const auto& p = problem_with_rows(static_cast<int>(state.range(0)));
   planner::TrajectoryKinematics kin(p);
   kin.compute(sample_trajectory(p));
   std::unique_ptr<planner::Energy> e = make();
@@ -80,6 +102,7 @@ void energy_bench(benchmark::State& state, MakeEnergy make) {
     g.setZero();
     benchmark::DoNotOptimize(e->evaluate(kin, &g));
   }
+  per_row(state, p);
 }
 void BM_EnergyObstacleStatic(benchmark::State& s) {
   energy_bench(s, [] { return std::make_unique<planner::ObstacleEnergy>(planner::ObstacleEnergy::Part::Static); });
@@ -93,14 +116,14 @@ void BM_EnergySmooth(benchmark::State& s) {
 void BM_EnergyDir(benchmark::State& s) {
   energy_bench(s, [] { return std::make_unique<planner::DirectionEnergy>(); });
 }
-BENCHMARK(BM_EnergyObstacleStatic)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_EnergyObstacleSelf)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_EnergySmooth)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_EnergyDir)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_EnergyObstacleStatic)->Apply(rows_sweep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_EnergyObstacleSelf)->Apply(rows_sweep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_EnergySmooth)->Apply(rows_sweep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_EnergyDir)->Apply(rows_sweep)->Unit(benchmark::kMicrosecond);
 
 template <class Family>
 void BM_Constraint(benchmark::State& state) {
-  const auto& p = problem();
+  const auto& p = problem_with_rows(static_cast<int>(state.range(0)));
   planner::TrajectoryKinematics kin(p);
   kin.compute(sample_trajectory(p));
   Family fam;
@@ -111,10 +134,11 @@ void BM_Constraint(benchmark::State& state) {
     fam.aggregate(kin, blocks, c.data(), &g);
     benchmark::DoNotOptimize(c.data());
   }
+  per_row(state, p);
 }
-BENCHMARK(BM_Constraint<planner::PositionLimits>)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_Constraint<planner::ObstacleClearance>)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_Constraint<planner::SelfClearance>)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Constraint<planner::PositionLimits>)->Apply(rows_sweep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Constraint<planner::ObstacleClearance>)->Apply(rows_sweep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Constraint<planner::SelfClearance>)->Apply(rows_sweep)->Unit(benchmark::kMicrosecond);
 
 // Q_C1 + Q_C2 (Algorithm 1, lines 1–2): the target is ≤ 2 s on 2 cores.
 void initialization_counters(benchmark::State& state, const planner::PouringProblem& p) {
