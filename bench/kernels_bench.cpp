@@ -83,8 +83,7 @@ static void BM_CoreHandoff(benchmark::State& state) {
   std::atomic<bool> stop{false};
   std::thread other([&] {
     for (long i = 1;; i += 2) {
-      long v;
-      while ((v = flag.load(std::memory_order_acquire)) != i)
+      while (flag.load(std::memory_order_acquire) != i)
         if (stop.load(std::memory_order_relaxed)) return;
       flag.store(i + 1, std::memory_order_release);
     }

@@ -44,9 +44,7 @@ const planner::PouringProblem& problem() {
 // The same problem with N rows over its 15 s (Δt = 15 / (N - 1)): the size sweep of the
 // per-row kinematics, energies and constraints (N = 1501 is the paper's Δt = 0.01 s).
 const planner::PouringProblem& problem_with_rows(int rows) {
-  static std::mutex m;
-  static std::map<int, std::unique_ptr<planner::PouringProblem>> cache;
-  std::lock_guard<std::mutex> lock(m);
+  static std::map<int, std::unique_ptr<planner::PouringProblem>> cache;  // benchmarks run one at a time
   auto& p = cache[rows];
   if (!p) {
     p = std::make_unique<planner::PouringProblem>(problem());

@@ -237,9 +237,8 @@ class BadInput : public testing::TestWithParam<Case> {};
 
 TEST_P(BadInput, NamesFileFieldAndExpectation) {
   const Case& c = GetParam();
-  const decant::test::TempDir tmp("bad_input");
-  const fs::path dir = tmp / c.name;
-  fs::create_directories(dir);
+  const decant::test::TempDir tmp(std::string("bad_input_") + c.name);
+  const fs::path& dir = tmp.path();
   for (const File& f : c.files) {
     if (f.name.empty()) continue;
     if (f.name.back() == '/') {

@@ -70,9 +70,8 @@ class BadInputCli : public testing::TestWithParam<CliCase> {};
 
 TEST_P(BadInputCli, ExitsNonZeroNamingTheFieldAndLeavesNoOutput) {
   const CliCase& c = GetParam();
-  const decant::test::TempDir tmp("bad_cli");
-  const fs::path dir = tmp / c.name;
-  fs::create_directories(dir);
+  const decant::test::TempDir tmp(std::string("bad_cli_") + c.name);
+  const fs::path& dir = tmp.path();
   const fs::path file = dir / c.file_name, out = dir / "out";
   std::ofstream(file, std::ios::binary) << c.content;
   std::string cmd = c.command;
