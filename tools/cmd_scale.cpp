@@ -21,6 +21,12 @@
 // and with --per-core, against the capacity of the cores measured one by one (a 1-thread
 // run pinned to each core per particle count, `decant --cpus K`): on a machine whose cores
 // differ in speed, the classical figure charges the slower core to the parallel code.
+// With --concurrent, also against what the cores give when they are all busy at once: one
+// 1-thread run pinned to each core, all started together (independent processes: no data
+// shared, nothing to synchronise), t_conc = 1 / sum(1 / t_core): no parallel code can beat
+// that on the machine, so t1 / (T t_conc) is the best classical efficiency the machine
+// allowed in those seconds. On this project's VM two such runs slowed each other from
+// 28.8 / 41.2 ms alone to 43.4 / 42.3 ms together (dam break, 1e5 particles).
 //
 // Outputs in --out: scale.csv (one row per point), scale_time.png (ms per step against
 // particles, log-log, one line per thread count, with a linear reference) and
@@ -72,18 +78,21 @@ struct ScaleOptions {
   std::string trajectory;    // with --scene: its CSV (default: the initialization's Q_C2)
   double point = 0;          // internal: run one pour point (this many particles) here
   bool per_core = false;     // also 1-thread runs pinned to each core (--per-core)
+  bool concurrent = false;   // also those runs all at once (--concurrent; implies --per-core)
 };
 
 // The dam break seeds 8 particles per voxel in two blocks of 0.421875 m^3 in total each:
 // N ~ 8 * 0.84375 / h^3 = 6.75 / h^3 (104 966 at h = 0.04 m after discretization).
 double voxel_for(double particles) { return std::cbrt(6.75 / particles); }
 
-// Runs one point in a child process and returns its `bench dambreak --json` object, plus
-// "cpu_seconds": the child's CPU time (whole run, set-up included), a figure that a loaded
-// machine inflates far less than wall time.
-nlohmann::json run_point(const std::filesystem::path& exe, int threads, int core, double voxel, int steps,
-                         double viscosity, const ScaleOptions& o, double particles,
-                         const std::filesystem::path& trajectory) {
+// A started child: its command and its output pipe.
+struct Child {
+  std::string cmd;
+  FILE* pipe = nullptr;
+};
+
+Child start_point(const std::filesystem::path& exe, int threads, int core, double voxel, int steps,
+                  double viscosity, const ScaleOptions& o, double particles, const std::filesystem::path& trajectory) {
   std::ostringstream cmd;
   cmd.precision(17);
   cmd << '"' << exe.string() << '"';
@@ -95,19 +104,59 @@ nlohmann::json run_point(const std::filesystem::path& exe, int threads, int core
     cmd << " --quiet --threads " << threads << " scale --scene \"" << o.scene
         << "\" --trajectory \"" << trajectory.string() << "\" --point " << particles << " --steps " << steps;
   spdlog::debug("scale: {}", cmd.str());
-  const double cpu0 = children_cpu_seconds();
-  FILE* pipe = popen(cmd.str().c_str(), "r");
-  DECANT_CHECK(pipe != nullptr, "decant scale: could not start '", cmd.str(), "'");
+  Child c{cmd.str(), popen(cmd.str().c_str(), "r")};
+  DECANT_CHECK(c.pipe != nullptr, "decant scale: could not start '", c.cmd, "'");
+  return c;
+}
+
+// Reads a started child's output to its end and returns its JSON object.
+nlohmann::json finish_point(Child& c) {
   std::string out;
   std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  DECANT_CHECK(status == 0, "decant scale: '", cmd.str(), "' failed (status ", status, "): ", out);
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), c.pipe)) out.append(buf.data(), n);
+  const int status = pclose(c.pipe);
+  c.pipe = nullptr;
+  DECANT_CHECK(status == 0, "decant scale: '", c.cmd, "' failed (status ", status, "): ", out);
   const auto line = out.find('{');
-  DECANT_CHECK(line != std::string::npos, "decant scale: '", cmd.str(), "' printed no JSON: ", out);
-  nlohmann::json j = nlohmann::json::parse(out.substr(line));
+  DECANT_CHECK(line != std::string::npos, "decant scale: '", c.cmd, "' printed no JSON: ", out);
+  return nlohmann::json::parse(out.substr(line));
+}
+
+// Runs one point in a child process and returns its `bench dambreak --json` object, plus
+// "cpu_seconds": the child's CPU time (whole run, set-up included), a figure that a loaded
+// machine inflates far less than wall time.
+nlohmann::json run_point(const std::filesystem::path& exe, int threads, int core, double voxel, int steps,
+                         double viscosity, const ScaleOptions& o, double particles,
+                         const std::filesystem::path& trajectory) {
+  const double cpu0 = children_cpu_seconds();
+  Child c = start_point(exe, threads, core, voxel, steps, viscosity, o, particles, trajectory);
+  nlohmann::json j = finish_point(c);
   j["cpu_seconds"] = children_cpu_seconds() - cpu0;
   return j;
+}
+
+// The same pinned 1-thread point on every core in `cores` at once (--concurrent): their
+// JSON objects, each with "cpu_seconds" the group's CPU time over its size (their shares
+// are not told apart). They start within milliseconds of each other and run the same
+// steps; on cores of unequal speed the slower one's last steps run alone, which its
+// median over the steps mostly leaves out.
+std::vector<nlohmann::json> run_concurrent(const std::filesystem::path& exe, const std::vector<int>& cores,
+                                           double voxel, int steps, double viscosity, const ScaleOptions& o,
+                                           double particles, const std::filesystem::path& trajectory) {
+  const double cpu0 = children_cpu_seconds();
+  std::vector<Child> children;
+  std::vector<nlohmann::json> out;
+  try {
+    for (int c : cores) children.push_back(start_point(exe, 1, c, voxel, steps, viscosity, o, particles, trajectory));
+    for (Child& c : children) out.push_back(finish_point(c));
+  } catch (...) {
+    for (Child& c : children)
+      if (c.pipe) pclose(c.pipe);  // waits for it: no child outlives the study
+    throw;
+  }
+  const double share = (children_cpu_seconds() - cpu0) / static_cast<double>(cores.size());
+  for (auto& j : out) j["cpu_seconds"] = share;
+  return out;
 }
 
 struct Point {
@@ -115,12 +164,14 @@ struct Point {
   double voxel = 0;
   int threads = 1;
   int core = -1;      // >= 0: a 1-thread run pinned to this logical CPU (--per-core)
+  bool concurrent = false;  // with core: run at the same time as the other cores' (--concurrent)
   std::vector<nlohmann::json> runs;
   std::vector<double> loads;
   // medians
   double particles = 0, ms = 0, ms_min = 0, ms_max = 0, us = 0, substeps = 0, iterations = 0, tolerance = 0,
          active = 0, rss = 0, state_bpp = 0, efficiency = std::nan(""), load = 0, cpu = 0,
-         cpu_efficiency = std::nan(""), paired_efficiency = std::nan(""), capacity_efficiency = std::nan("");
+         cpu_efficiency = std::nan(""), paired_efficiency = std::nan(""), capacity_efficiency = std::nan(""),
+         concurrent_efficiency = std::nan(""), machine_ceiling = std::nan("");
   std::vector<double> runs_ms;  // each run's median ms per step, in run order
 };
 
@@ -245,27 +296,32 @@ int run_scale(const ScaleOptions& o) {
 
   // --per-core: the logical CPUs this process may run on, one pinned 1-thread point each.
   std::vector<int> cores;
-  if (o.per_core) {
+  if (o.per_core || o.concurrent) {
     cores = allowed_cpus();
     DECANT_CHECK(!cores.empty(), "decant scale --per-core: could not read the CPU affinity");
   }
-  // Per particle count: one point per thread count, then one per pinned core.
-  const std::size_t stride = threads.size() + cores.size();
+  const std::size_t nconc = o.concurrent ? cores.size() : 0;
+  // Per particle count: one point per thread count, one per pinned core, then (with
+  // --concurrent) one per core of the group run at once.
+  const std::size_t stride = threads.size() + cores.size() + nconc;
   const int np = o.max_particles > o.min_particles ? std::max(o.points, 2) : 1;
   std::vector<Point> pts;
   for (int k = 0; k < np; ++k) {
     const double n = np == 1 ? o.min_particles
                              : o.min_particles * std::pow(o.max_particles / o.min_particles, static_cast<double>(k) / (np - 1));
-    auto add = [&](int t, int core) {
+    auto add = [&](int t, int core, bool together) {
       Point p;
       p.target = n;
       p.voxel = voxel_for(n);
       p.threads = t;
       p.core = core;
+      p.concurrent = together;
       pts.push_back(p);
     };
-    for (int t : threads) add(t, -1);
-    for (int c : cores) add(1, c);
+    for (int t : threads) add(t, -1, false);
+    for (int c : cores) add(1, c, false);
+    if (o.concurrent)
+      for (int c : cores) add(1, c, true);
   }
   spdlog::info("decant scale: {} particle counts x {} thread counts x {} repeats, {} steps each (load average {:.1f})",
                np, threads.size(), o.repeats, o.steps, load_average());
@@ -273,6 +329,20 @@ int run_scale(const ScaleOptions& o) {
     for (int r = 0; r < o.repeats; ++r)
       for (std::size_t k = base; k < base + stride; ++k) {
         Point& p = pts[k];
+        if (p.concurrent) {  // the group, once, at its first point
+          const double load = load_average();
+          const std::vector<nlohmann::json> js =
+              run_concurrent(exe, cores, p.voxel, o.steps, o.viscosity, o, p.target, trajectory);
+          for (std::size_t c = 0; c < nconc; ++c) {
+            Point& q = pts[k + c];
+            q.loads.push_back(load);
+            q.runs.push_back(js[c]);
+            spdlog::info("  {:>8.0f} particles, 1 thread on CPU {} beside the other cores, run {}: {:.2f} ms/step",
+                         js[c]["particles"].get<double>(), q.core, r + 1, js[c]["ms_per_step"].get<double>());
+          }
+          k += nconc - 1;
+          continue;
+        }
         p.loads.push_back(load_average());
         p.runs.push_back(run_point(exe, p.threads, p.core, p.voxel, o.steps, o.viscosity, o, p.target, trajectory));
         spdlog::info("  {:>8.0f} particles, {} thread(s){}, run {}: {:.2f} ms/step", p.runs.back()["particles"].get<double>(),
@@ -292,14 +362,22 @@ int run_scale(const ScaleOptions& o) {
     // t(T). It equals E(T) when the cores are alike and stays a fair figure when they are
     // not (a VM core shared with a noisy neighbour, or a laptop's big and little cores).
     std::vector<double> core_ms;
-    for (std::size_t k = base + threads.size(); k < base + stride; ++k) core_ms.push_back(pts[k].ms);
+    for (std::size_t k = base + threads.size(); k < base + threads.size() + cores.size(); ++k) core_ms.push_back(pts[k].ms);
     std::sort(core_ms.begin(), core_ms.end());
+    // --concurrent: t_conc = 1 / sum(1 / t_core) over the group, the cores all busy at once.
+    // It applies to T = the group's size (all cores) only.
+    double conc_rate = 0;
+    for (std::size_t k = base + threads.size() + cores.size(); k < base + stride; ++k) conc_rate += 1 / pts[k].ms;
     for (std::size_t k = base; k < base + threads.size(); ++k) {
       Point& p = pts[k];
       if (!core_ms.empty()) {
         double rate = 0;
         for (std::size_t c = 0; c < core_ms.size() && c < static_cast<std::size_t>(p.threads); ++c) rate += 1 / core_ms[c];
         p.capacity_efficiency = 1 / rate / p.ms;
+      }
+      if (conc_rate > 0 && static_cast<std::size_t>(p.threads) == nconc) {
+        p.concurrent_efficiency = 1 / conc_rate / p.ms;
+        if (one.threads == 1) p.machine_ceiling = one.ms * conc_rate / p.threads;
       }
       if (one.threads == 1) {
         std::vector<double> ratio;
@@ -320,7 +398,8 @@ int run_scale(const ScaleOptions& o) {
     f << "particles,voxel_m,threads,steps,repeats,ms_per_step,ms_per_step_min,ms_per_step_max,us_per_particle_step,"
          "substeps,pressure_iterations,pressure_tolerance,active_voxels,peak_rss_bytes,rss_bytes_per_particle,"
          "state_bytes_per_particle,parallel_efficiency,load_average,child_cpu_seconds,cpu_efficiency,cpu,"
-         "parallel_efficiency_paired,capacity_efficiency\n";
+         "parallel_efficiency_paired,capacity_efficiency,concurrent,concurrent_capacity_efficiency,"
+         "machine_ceiling_efficiency\n";
     f.precision(6);
     for (const Point& p : pts) {
       f << static_cast<long>(p.particles) << ',' << p.voxel << ',' << p.threads << ',' << o.steps << ',' << o.repeats
@@ -329,7 +408,8 @@ int run_scale(const ScaleOptions& o) {
         << static_cast<long>(p.rss) << ',' << p.rss / p.particles << ',' << p.state_bpp << ',' << p.efficiency
         << ',' << p.load << ',' << p.cpu << ',' << p.cpu_efficiency << ',';
       if (p.core >= 0) f << p.core;  // empty: not pinned
-      f << ',' << p.paired_efficiency << ',' << p.capacity_efficiency << '\n';
+      f << ',' << p.paired_efficiency << ',' << p.capacity_efficiency << ',' << (p.concurrent ? 1 : 0) << ','
+        << p.concurrent_efficiency << ',' << p.machine_ceiling << '\n';
     }
   });
 
@@ -344,7 +424,7 @@ int run_scale(const ScaleOptions& o) {
   mem_plot.y = {"bytes per particle", true};
   nlohmann::json checks = nlohmann::json::object();
   double worst_time_slope = -1e30, worst_mem_slope = -1e30, worst_eff = 1e30, worst_paired = 1e30,
-         worst_capacity = 1e30;
+         worst_capacity = 1e30, worst_concurrent = 1e30, worst_ceiling = 1e30;
   for (std::size_t ti = 0; ti < threads.size(); ++ti) {
     std::vector<double> x, ms, rss, st;
     for (std::size_t k = ti; k < pts.size(); k += stride) {
@@ -358,6 +438,10 @@ int run_scale(const ScaleOptions& o) {
         worst_eff = std::min(worst_eff, pts[k].efficiency);
         worst_paired = std::min(worst_paired, pts[k].paired_efficiency);
         if (std::isfinite(pts[k].capacity_efficiency)) worst_capacity = std::min(worst_capacity, pts[k].capacity_efficiency);
+        if (std::isfinite(pts[k].concurrent_efficiency)) {
+          worst_concurrent = std::min(worst_concurrent, pts[k].concurrent_efficiency);
+          worst_ceiling = std::min(worst_ceiling, pts[k].machine_ceiling);
+        }
       }
     }
     const std::string label = std::to_string(threads[ti]) + (threads[ti] == 1 ? " thread" : " threads");
@@ -400,6 +484,9 @@ int run_scale(const ScaleOptions& o) {
     j["points"].push_back({{"particles", static_cast<long>(p.particles)},
                            {"threads", p.threads},
                            {"cpu", p.core >= 0 ? nlohmann::json(p.core) : nlohmann::json()},
+                           {"concurrent", p.concurrent},
+                           {"concurrent_capacity_efficiency", finite_or_null(p.concurrent_efficiency)},
+                           {"machine_ceiling_efficiency", finite_or_null(p.machine_ceiling)},
                            {"runs_ms_per_step", p.runs_ms},
                            {"parallel_efficiency_paired", finite_or_null(p.paired_efficiency)},
                            {"capacity_efficiency", finite_or_null(p.capacity_efficiency)},
@@ -426,6 +513,10 @@ int run_scale(const ScaleOptions& o) {
     j["efficiency_target_met"] = worst_eff >= 0.85;
     j["paired_efficiency_2_threads_min_at_1e5_up"] = worst_paired;
     if (worst_capacity < 1e30) j["capacity_efficiency_2_threads_min_at_1e5_up"] = worst_capacity;
+    if (worst_concurrent < 1e30) {
+      j["concurrent_capacity_efficiency_2_threads_min_at_1e5_up"] = worst_concurrent;
+      j["machine_ceiling_efficiency_2_threads_min_at_1e5_up"] = worst_ceiling;
+    }
   }
   std::cout << j.dump(2) << std::endl;
   return kExitOk;
@@ -456,6 +547,9 @@ void add_scale_command(Cli& cli) {
       ->check(CLI::ExistingFile);
   app->add_flag("--per-core", o->per_core,
                 "Also a 1-thread run pinned to each core per particle count: each core's speed and the capacity efficiency");
+  app->add_flag("--concurrent", o->concurrent,
+                "Also the pinned 1-thread runs on all cores at once, per particle count: the capacity of the cores all busy "
+                "(implies --per-core)");
   app->add_option("--point", o->point, "Internal: one pour point with this many particles, in this process")
       ->check(CLI::Range(1.0, 1e8))
       ->group("");

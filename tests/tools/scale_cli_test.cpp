@@ -125,6 +125,62 @@ TEST(ScaleCli, PerCorePinsOnePointPerCoreAndReportsTheCapacityEfficiency) {
   EXPECT_NE(header.find(",cpu,parallel_efficiency_paired,capacity_efficiency"), std::string::npos) << header;
 }
 
+// --concurrent: besides the per-core points, one pinned 1-thread point per core run all at
+// once (JSON "concurrent": true), and for T = the core count the efficiency against that
+// group, t_conc / tT with t_conc = 1 / sum(1 / t_core, together), and the machine's
+// ceiling on the classical figure, t1 / (T t_conc); both recomputed here from the points'
+// own medians (tolerance 1e-12 relative: the order of the double sums). 1e4 particles,
+// 2 steps, 1 repeat: ~3 s.
+TEST(ScaleCli, ConcurrentRunsEveryCoreAtOnceAndReportsTheMachineCeiling) {
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  ASSERT_EQ(sched_getaffinity(0, sizeof(allowed), &allowed), 0);
+  const int ncores = CPU_COUNT(&allowed);
+  const decant::test::TempDir tmp("scale_concurrent");
+  const auto dir = tmp / "out";  // written by the command
+  const std::string list = ncores > 1 ? "1," + std::to_string(ncores) : "1";
+  const DecantRun r = run_decant("--quiet scale --min-particles 1e4 --max-particles 1e4 --points 1 --steps 2 "
+                                 "--repeats 1 --threads-list " + list + " --concurrent --out " + dir.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+  const auto& pts = j.at("points");
+  const std::size_t nthreads = ncores > 1 ? 2 : 1;
+  ASSERT_EQ(pts.size(), nthreads + 2 * static_cast<std::size_t>(ncores)) << r.out;
+  std::vector<int> together;
+  double rate = 0, t1 = 0, tn = 0;
+  const nlohmann::json* all = nullptr;
+  for (const auto& p : pts) {
+    if (p.at("concurrent").get<bool>()) {
+      EXPECT_EQ(p.at("threads").get<int>(), 1);
+      ASSERT_FALSE(p.at("cpu").is_null());
+      const int c = p.at("cpu").get<int>();
+      EXPECT_TRUE(CPU_ISSET(c, &allowed)) << c;
+      together.push_back(c);
+      rate += 1 / p.at("ms_per_step").get<double>();
+    } else if (p.at("cpu").is_null()) {
+      if (p.at("threads").get<int>() == 1) t1 = p.at("ms_per_step").get<double>();
+      if (p.at("threads").get<int>() == ncores) {
+        tn = p.at("ms_per_step").get<double>();
+        all = &p;
+      }
+    }
+  }
+  std::sort(together.begin(), together.end());
+  EXPECT_EQ(together.size(), static_cast<std::size_t>(ncores));
+  EXPECT_EQ(std::unique(together.begin(), together.end()), together.end()) << "one run per core";
+  ASSERT_TRUE(all != nullptr && t1 > 0 && tn > 0) << r.out;
+  const double conc = 1 / rate / tn, ceiling = t1 * rate / ncores;
+  EXPECT_NEAR(all->at("concurrent_capacity_efficiency").get<double>(), conc, 1e-12 * conc);
+  EXPECT_NEAR(all->at("machine_ceiling_efficiency").get<double>(), ceiling, 1e-12 * ceiling);
+  // The summary's minima cover 10^5 particles and up only (the target).
+  EXPECT_FALSE(j.contains("concurrent_capacity_efficiency_2_threads_min_at_1e5_up")) << r.out;
+  std::ifstream csv(dir / "scale.csv");
+  std::string header;
+  ASSERT_TRUE(std::getline(csv, header));
+  EXPECT_NE(header.find(",concurrent,concurrent_capacity_efficiency,machine_ceiling_efficiency"), std::string::npos)
+      << header;
+}
+
 TEST(ScaleCli, InvertedRangeFails) {
   const DecantRun r = run_decant("--quiet scale --min-particles 1e5 --max-particles 1e4 --out /tmp/decant_scale_bad");
   EXPECT_NE(r.code, 0) << r.out;
