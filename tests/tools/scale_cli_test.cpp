@@ -21,7 +21,18 @@
 using decant::test::DecantRun;
 using decant::test::run_decant;
 
-namespace {}  // namespace
+namespace {
+
+// This process's CPU affinity mask (the CPUs `scale --per-core` pins its runs to); an empty
+// mask when it cannot be read, which the tests' CPU_COUNT > 0 check turns into a failure.
+cpu_set_t allowed_mask() {
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (sched_getaffinity(0, sizeof(allowed), &allowed) != 0) CPU_ZERO(&allowed);
+  return allowed;
+}
+
+}  // namespace
 
 TEST(ScaleCli, SmallestStudyWritesCsvPlotsAndSummary) {
   const decant::test::TempDir tmp("scale");
@@ -76,10 +87,9 @@ TEST(ScaleCli, EfficiencyCheckIncludesThePointAskedForAtTenToTheFive) {
 // (2 repeats: the mean of the two ratios). 1e4 particles, 2 steps, 2 repeats: ~4 s. The
 // tolerance 1e-12 (relative) is the order of the double sums.
 TEST(ScaleCli, PerCorePinsOnePointPerCoreAndReportsTheCapacityEfficiency) {
-  cpu_set_t allowed;
-  CPU_ZERO(&allowed);
-  ASSERT_EQ(sched_getaffinity(0, sizeof(allowed), &allowed), 0);
+  const cpu_set_t allowed = allowed_mask();
   const int ncores = CPU_COUNT(&allowed);
+  ASSERT_GT(ncores, 0) << "could not read the CPU affinity";
   const decant::test::TempDir tmp("scale_core");
   const auto dir = tmp / "out";  // written by the command
   const DecantRun r = run_decant("--quiet scale --min-particles 1e4 --max-particles 1e4 --points 1 --steps 2 "
@@ -132,10 +142,9 @@ TEST(ScaleCli, PerCorePinsOnePointPerCoreAndReportsTheCapacityEfficiency) {
 // own medians (tolerance 1e-12 relative: the order of the double sums). 1e4 particles,
 // 2 steps, 1 repeat: ~3 s.
 TEST(ScaleCli, ConcurrentRunsEveryCoreAtOnceAndReportsTheMachineCeiling) {
-  cpu_set_t allowed;
-  CPU_ZERO(&allowed);
-  ASSERT_EQ(sched_getaffinity(0, sizeof(allowed), &allowed), 0);
+  const cpu_set_t allowed = allowed_mask();
   const int ncores = CPU_COUNT(&allowed);
+  ASSERT_GT(ncores, 0) << "could not read the CPU affinity";
   const decant::test::TempDir tmp("scale_concurrent");
   const auto dir = tmp / "out";  // written by the command
   const std::string list = ncores > 1 ? "1," + std::to_string(ncores) : "1";
